@@ -1,0 +1,30 @@
+# raap — the two commands a fresh machine needs are `make demo` and `make test`; each does its own set-up.
+SHELL := /bin/bash
+CARGO ?= cargo
+export RAAP_HOME ?= $(CURDIR)/.raap
+
+.PHONY: setup demo test build lint bench clean-home
+
+## Install system packages, native libraries, models and test photos (idempotent; seconds when done).
+setup:
+	python3 scripts/setup.py
+
+## The main job on the embedded default data (see README: what it runs today).
+demo: setup
+	$(CARGO) build --release --workspace --bins
+	scripts/demo.sh
+
+## Every test of the workspace, on the real models.
+test: setup
+	$(CARGO) nextest run --workspace --no-fail-fast
+
+build: setup
+	$(CARGO) build --workspace --all-targets
+
+lint:
+	$(CARGO) fmt --all -- --check
+	$(CARGO) clippy --workspace --all-targets -- -D warnings
+
+## Remove everything set-up installed (the next `make setup` installs it again).
+clean-home:
+	rm -rf .raap

@@ -1,0 +1,129 @@
+//! The artifact manifest (`models/artifacts.toml`, embedded at build time) and checksum verification.
+
+use crate::{ModelError, Result, home};
+use serde::Deserialize;
+use sha2::{Digest, Sha256};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+const MANIFEST: &str = include_str!("../artifacts.toml");
+
+/// One installed file: a native library, a model or a test photo.
+#[derive(Debug, Clone, Deserialize)]
+pub struct Artifact {
+    pub name: String,
+    /// Path relative to the raap home folder.
+    pub dest: PathBuf,
+    pub sha256: String,
+    /// Where set-up gets it from (registry package and member); kept for display.
+    pub from: toml::Table,
+}
+
+#[derive(Deserialize)]
+struct Manifest {
+    artifact: Vec<Artifact>,
+}
+
+/// All artifacts of the manifest.
+pub fn artifacts() -> Vec<Artifact> {
+    toml::from_str::<Manifest>(MANIFEST)
+        .expect("models/artifacts.toml is valid (checked by a test)")
+        .artifact
+}
+
+/// The artifact called `name`.
+pub fn artifact(name: &str) -> Result<Artifact> {
+    artifacts()
+        .into_iter()
+        .find(|a| a.name == name)
+        .ok_or_else(|| ModelError::Input(format!("no artifact {name:?} in models/artifacts.toml")))
+}
+
+/// Path of the artifact `name` in the raap home, after checking it exists and has its manifest checksum.
+pub fn verified_path(name: &str) -> Result<PathBuf> {
+    let art = artifact(name)?;
+    let path = home::raap_home()?.join(&art.dest);
+    verify_file(&path, &art.sha256, &art.name)?;
+    Ok(path)
+}
+
+/// Lowercase hex SHA-256 of a file.
+pub fn sha256_file(path: &Path) -> Result<String> {
+    let io = |source| ModelError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let mut file = std::fs::File::open(path).map_err(io)?;
+    let mut hasher = Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = file.read(&mut buf).map_err(io)?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    Ok(hex::encode(hasher.finalize()))
+}
+
+/// Refuses a missing file or one whose SHA-256 is not `expected`.
+pub fn verify_file(path: &Path, expected: &str, what: &str) -> Result<()> {
+    if !path.is_file() {
+        return Err(ModelError::Missing {
+            what: what.to_string(),
+            path: path.to_path_buf(),
+        });
+    }
+    let found = sha256_file(path)?;
+    if !found.eq_ignore_ascii_case(expected) {
+        return Err(ModelError::ChecksumMismatch {
+            path: path.to_path_buf(),
+            expected: expected.to_string(),
+            found,
+        });
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn manifest_parses_and_names_are_unique() {
+        let arts = artifacts();
+        assert!(arts.len() >= 7);
+        let mut names: Vec<_> = arts.iter().map(|a| a.name.as_str()).collect();
+        names.sort();
+        names.dedup();
+        assert_eq!(names.len(), arts.len());
+        for a in &arts {
+            assert_eq!(a.sha256.len(), 64, "{}", a.name);
+            assert!(a.dest.is_relative(), "{}", a.name);
+        }
+    }
+
+    #[test]
+    fn mismatch_is_refused_with_both_checksums() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("model.onnx");
+        std::fs::write(&path, b"not a model").unwrap();
+        let good = sha256_file(&path).unwrap();
+        verify_file(&path, &good, "m").unwrap();
+        let wrong = "0".repeat(64);
+        let err = verify_file(&path, &wrong, "m").unwrap_err();
+        let msg = err.to_string();
+        assert!(matches!(err, ModelError::ChecksumMismatch { .. }));
+        assert!(
+            msg.contains(&good) && msg.contains(&wrong) && msg.contains("model.onnx"),
+            "{msg}"
+        );
+    }
+
+    #[test]
+    fn missing_file_names_setup() {
+        let err =
+            verify_file(Path::new("/nonexistent/x.onnx"), &"0".repeat(64), "dinov2").unwrap_err();
+        assert!(err.to_string().contains("make setup"), "{err}");
+    }
+}

@@ -1,0 +1,96 @@
+//! Class-agnostic salient-object segmentation (ISNet by default) on ONNX Runtime.
+
+use crate::config::SegmenterSpec;
+use crate::{ModelError, Result, manifest, runtime};
+use image::{GrayImage, ImageBuffer, Luma, RgbImage, imageops::FilterType};
+use ort::session::Session;
+use ort::value::TensorRef;
+use raap_schemas::ModelInfo;
+use std::sync::Mutex;
+
+/// A segmenter: a foreground probability map the size of the input image (0–255).
+pub trait Segmenter: Send + Sync {
+    fn info(&self) -> ModelInfo;
+    fn segment(&self, image: &RgbImage) -> Result<GrayImage>;
+}
+
+pub struct OnnxSegmenter {
+    spec: SegmenterSpec,
+    session: Mutex<Session>,
+}
+
+impl OnnxSegmenter {
+    pub fn new(spec: SegmenterSpec) -> Result<Self> {
+        spec.preprocessing
+            .check()
+            .map_err(|reason| ModelError::Config {
+                path: spec.onnx.clone(),
+                reason,
+            })?;
+        match &spec.sha256 {
+            Some(sum) => manifest::verify_file(&spec.onnx, sum, &spec.id)?,
+            None if !spec.onnx.is_file() => {
+                return Err(ModelError::Missing {
+                    what: spec.id.clone(),
+                    path: spec.onnx.clone(),
+                });
+            }
+            None => {
+                tracing::warn!(model = %spec.id, "no sha256 in the spec: model file not verified")
+            }
+        }
+        let session = runtime::session(&spec.onnx)?;
+        Ok(Self {
+            spec,
+            session: Mutex::new(session),
+        })
+    }
+
+    pub fn default_isnet() -> Result<Self> {
+        Self::new(SegmenterSpec::default_isnet()?)
+    }
+}
+
+impl Segmenter for OnnxSegmenter {
+    fn info(&self) -> ModelInfo {
+        self.spec.model_info()
+    }
+
+    fn segment(&self, image: &RgbImage) -> Result<GrayImage> {
+        if image.width() == 0 || image.height() == 0 {
+            return Err(ModelError::Input("image has zero width or height".into()));
+        }
+        let pre = &self.spec.preprocessing;
+        let (input, boxes) = pre.batch(&[image]);
+        let mut session = self.session.lock().expect("session lock poisoned");
+        let tensor = TensorRef::from_array_view(&input).map_err(ModelError::ort)?;
+        let outputs = session
+            .run(ort::inputs![self.spec.input.as_str() => tensor])
+            .map_err(ModelError::ort)?;
+        let prob = outputs[self.spec.output.as_str()]
+            .try_extract_array::<f32>()
+            .map_err(ModelError::ort)?;
+        let [w, h] = pre.size;
+        if prob.shape() != [1, 1, h as usize, w as usize] {
+            return Err(ModelError::Output {
+                model: self.spec.id.clone(),
+                reason: format!("output {:?}, expected [1, 1, {h}, {w}]", prob.shape()),
+            });
+        }
+        let prob = prob.as_standard_layout();
+        let bytes: Vec<u8> = prob
+            .iter()
+            .map(|p| (p.clamp(0.0, 1.0) * 255.0).round() as u8)
+            .collect();
+        let full: GrayImage =
+            ImageBuffer::<Luma<u8>, _>::from_raw(w, h, bytes).expect("size checked");
+        let [x0, y0, x1, y1] = boxes[0].map(|v| v.round() as u32);
+        let content = image::imageops::crop_imm(&full, x0, y0, x1 - x0, y1 - y0).to_image();
+        Ok(image::imageops::resize(
+            &content,
+            image.width(),
+            image.height(),
+            FilterType::Triangle,
+        ))
+    }
+}
