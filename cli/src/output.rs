@@ -10,11 +10,7 @@ pub struct OutputArgs {
 }
 
 /// Prints a result on stdout: pretty JSON with `--json`, else the human text `human` renders.
-pub fn emit<T: Serialize>(
-    args: OutputArgs,
-    value: &T,
-    human: impl FnOnce(&T) -> String,
-) -> anyhow::Result<()> {
+pub fn emit<T: Serialize>(args: OutputArgs, value: &T, human: impl FnOnce(&T) -> String) -> anyhow::Result<()> {
     let mut out = std::io::stdout().lock();
     if args.json {
         serde_json::to_writer_pretty(&mut out, value)?;

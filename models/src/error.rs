@@ -3,18 +3,12 @@ use std::path::PathBuf;
 /// Everything that can go wrong loading or running a model.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    #[error(
-        "{what} not found at {path}: run `make setup` (or `python3 scripts/setup.py`) to install it"
-    )]
+    #[error("{what} not found at {path}: run `make setup` (or `python3 scripts/setup.py`) to install it")]
     Missing { what: String, path: PathBuf },
     #[error(
         "{path}: SHA-256 {found}, expected {expected} — the file is corrupt or not the model it claims to be; delete it and run `make setup`"
     )]
-    ChecksumMismatch {
-        path: PathBuf,
-        expected: String,
-        found: String,
-    },
+    ChecksumMismatch { path: PathBuf, expected: String, found: String },
     #[error(
         "no raap home folder: set RAAP_HOME or run `make setup` in the repository (looked for .raap/ above {searched})"
     )]
@@ -32,10 +26,7 @@ pub enum ModelError {
     #[error("bad input: {0}")]
     Input(String),
     #[error("{path}: {source}")]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    Io { path: PathBuf, source: std::io::Error },
 }
 
 impl ModelError {

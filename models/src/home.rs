@@ -11,15 +11,9 @@ pub fn raap_home() -> Result<PathBuf> {
         return Ok(PathBuf::from(dir));
     }
     let cwd = std::env::current_dir().unwrap_or_default();
-    let exe = std::env::current_exe()
-        .ok()
-        .and_then(|p| p.parent().map(Path::to_path_buf));
+    let exe = std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf));
     for start in std::iter::once(cwd.clone()).chain(exe) {
-        if let Some(found) = start
-            .ancestors()
-            .map(|d| d.join(".raap"))
-            .find(|d| d.is_dir())
-        {
+        if let Some(found) = start.ancestors().map(|d| d.join(".raap")).find(|d| d.is_dir()) {
             return Ok(found);
         }
     }

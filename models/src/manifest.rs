@@ -26,9 +26,7 @@ struct Manifest {
 
 /// All artifacts of the manifest.
 pub fn artifacts() -> Vec<Artifact> {
-    toml::from_str::<Manifest>(MANIFEST)
-        .expect("models/artifacts.toml is valid (checked by a test)")
-        .artifact
+    toml::from_str::<Manifest>(MANIFEST).expect("models/artifacts.toml is valid (checked by a test)").artifact
 }
 
 /// The artifact called `name`.
@@ -49,10 +47,7 @@ pub fn verified_path(name: &str) -> Result<PathBuf> {
 
 /// Lowercase hex SHA-256 of a file.
 pub fn sha256_file(path: &Path) -> Result<String> {
-    let io = |source| ModelError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
+    let io = |source| ModelError::Io { path: path.to_path_buf(), source };
     let mut file = std::fs::File::open(path).map_err(io)?;
     let mut hasher = Sha256::new();
     let mut buf = vec![0u8; 1 << 20];
@@ -66,21 +61,38 @@ pub fn sha256_file(path: &Path) -> Result<String> {
     Ok(hex::encode(hasher.finalize()))
 }
 
-/// Refuses a missing file or one whose SHA-256 is not `expected`.
-pub fn verify_file(path: &Path, expected: &str, what: &str) -> Result<()> {
-    if !path.is_file() {
-        return Err(ModelError::Missing {
-            what: what.to_string(),
-            path: path.to_path_buf(),
-        });
+/// Checksum of a folder artifact (robot models): SHA-256 of `sha256sum`-style lines
+/// `"<sha256>  <relative path>\n"`, sorted by path — the same rule as `scripts/setup.py`.
+pub fn sha256_tree(dir: &Path) -> Result<String> {
+    fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
+        for e in std::fs::read_dir(dir)? {
+            let p = e?.path();
+            if p.is_dir() { walk(&p, out)? } else { out.push(p) }
+        }
+        Ok(())
     }
-    let found = sha256_file(path)?;
+    let mut files = Vec::new();
+    walk(dir, &mut files).map_err(|source| ModelError::Io { path: dir.to_path_buf(), source })?;
+    let mut rows: Vec<(String, PathBuf)> = files
+        .into_iter()
+        .map(|p| (p.strip_prefix(dir).expect("under dir").to_string_lossy().replace('\\', "/"), p))
+        .collect();
+    rows.sort();
+    let mut hasher = Sha256::new();
+    for (rel, p) in rows {
+        hasher.update(format!("{}  {rel}\n", sha256_file(&p)?));
+    }
+    Ok(hex::encode(hasher.finalize()))
+}
+
+/// Refuses a missing file (or folder artifact) or one whose SHA-256 is not `expected`.
+pub fn verify_file(path: &Path, expected: &str, what: &str) -> Result<()> {
+    if !path.exists() {
+        return Err(ModelError::Missing { what: what.to_string(), path: path.to_path_buf() });
+    }
+    let found = if path.is_dir() { sha256_tree(path)? } else { sha256_file(path)? };
     if !found.eq_ignore_ascii_case(expected) {
-        return Err(ModelError::ChecksumMismatch {
-            path: path.to_path_buf(),
-            expected: expected.to_string(),
-            found,
-        });
+        return Err(ModelError::ChecksumMismatch { path: path.to_path_buf(), expected: expected.to_string(), found });
     }
     Ok(())
 }
@@ -114,16 +126,24 @@ mod tests {
         let err = verify_file(&path, &wrong, "m").unwrap_err();
         let msg = err.to_string();
         assert!(matches!(err, ModelError::ChecksumMismatch { .. }));
-        assert!(
-            msg.contains(&good) && msg.contains(&wrong) && msg.contains("model.onnx"),
-            "{msg}"
-        );
+        assert!(msg.contains(&good) && msg.contains(&wrong) && msg.contains("model.onnx"), "{msg}");
+    }
+
+    #[test]
+    fn tree_checksum_is_order_independent_and_content_sensitive() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::create_dir(dir.path().join("assets")).unwrap();
+        std::fs::write(dir.path().join("robot.xml"), b"<mujoco/>").unwrap();
+        std::fs::write(dir.path().join("assets/a.obj"), b"v 0 0 0").unwrap();
+        let a = sha256_tree(dir.path()).unwrap();
+        verify_file(dir.path(), &a, "robot").unwrap();
+        std::fs::write(dir.path().join("assets/a.obj"), b"v 0 0 1").unwrap();
+        assert!(verify_file(dir.path(), &a, "robot").is_err());
     }
 
     #[test]
     fn missing_file_names_setup() {
-        let err =
-            verify_file(Path::new("/nonexistent/x.onnx"), &"0".repeat(64), "dinov2").unwrap_err();
+        let err = verify_file(Path::new("/nonexistent/x.onnx"), &"0".repeat(64), "dinov2").unwrap_err();
         assert!(err.to_string().contains("make setup"), "{err}");
     }
 }

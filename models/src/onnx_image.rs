@@ -20,19 +20,11 @@ pub struct OnnxImageEncoder {
 impl OnnxImageEncoder {
     /// Loads the model after checking its checksum (when the spec has one) and its preprocessing.
     pub fn new(spec: ImageEncoderSpec) -> Result<Self> {
-        spec.preprocessing
-            .check()
-            .map_err(|reason| ModelError::Config {
-                path: spec.onnx.clone(),
-                reason,
-            })?;
+        spec.preprocessing.check().map_err(|reason| ModelError::Config { path: spec.onnx.clone(), reason })?;
         match &spec.sha256 {
             Some(sum) => manifest::verify_file(&spec.onnx, sum, &spec.id)?,
             None if !spec.onnx.is_file() => {
-                return Err(ModelError::Missing {
-                    what: spec.id.clone(),
-                    path: spec.onnx.clone(),
-                });
+                return Err(ModelError::Missing { what: spec.id.clone(), path: spec.onnx.clone() });
             }
             None => {
                 tracing::warn!(model = %spec.id, "no sha256 in the spec: model file not verified")
@@ -44,21 +36,14 @@ impl OnnxImageEncoder {
             _ => None,
         }) {
             if !session.outputs().iter().any(|o| o.name() == name) {
-                let have: Vec<_> = session
-                    .outputs()
-                    .iter()
-                    .map(|o| o.name().to_string())
-                    .collect();
+                let have: Vec<_> = session.outputs().iter().map(|o| o.name().to_string()).collect();
                 return Err(ModelError::Config {
                     path: spec.onnx.clone(),
                     reason: format!("the model has no output {name:?}; it has {have:?}"),
                 });
             }
         }
-        Ok(Self {
-            spec,
-            session: Mutex::new(session),
-        })
+        Ok(Self { spec, session: Mutex::new(session) })
     }
 
     /// The offline default, DINOv2 ViT-S/14.
@@ -74,27 +59,14 @@ impl OnnxImageEncoder {
         let pre = &self.spec.preprocessing;
         let (input, boxes) = pre.batch(images);
         let model = &self.spec.id;
-        let bad = |reason: String| ModelError::Output {
-            model: model.clone(),
-            reason,
-        };
+        let bad = |reason: String| ModelError::Output { model: model.clone(), reason };
         let mut session = self.session.lock().expect("session lock poisoned");
         let tensor = TensorRef::from_array_view(&input).map_err(ModelError::ort)?;
-        let outputs = session
-            .run(ort::inputs![self.spec.input.as_str() => tensor])
-            .map_err(ModelError::ort)?;
-        let tokens = outputs[self.spec.tokens_output.as_str()]
-            .try_extract_array::<f32>()
-            .map_err(ModelError::ort)?;
+        let outputs = session.run(ort::inputs![self.spec.input.as_str() => tensor]).map_err(ModelError::ort)?;
+        let tokens = outputs[self.spec.tokens_output.as_str()].try_extract_array::<f32>().map_err(ModelError::ort)?;
         let shape = tokens.shape().to_vec();
-        let [rows, cols] = [
-            (pre.size[1] / pre.patch) as usize,
-            (pre.size[0] / pre.patch) as usize,
-        ];
-        if shape.len() != 3
-            || shape[0] != images.len()
-            || shape[1] != self.spec.prefix_tokens + rows * cols
-        {
+        let [rows, cols] = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
+        if shape.len() != 3 || shape[0] != images.len() || shape[1] != self.spec.prefix_tokens + rows * cols {
             return Err(bad(format!(
                 "tokens output {shape:?}, expected [{}, {} + {rows}x{cols}, D]",
                 images.len(),
@@ -104,9 +76,7 @@ impl OnnxImageEncoder {
         let token_dim = shape[2];
         let global_out = match &self.spec.global {
             GlobalFrom::Output(name) => {
-                let g = outputs[name.as_str()]
-                    .try_extract_array::<f32>()
-                    .map_err(ModelError::ort)?;
+                let g = outputs[name.as_str()].try_extract_array::<f32>().map_err(ModelError::ort)?;
                 if g.shape() != [images.len(), self.spec.dim] {
                     return Err(bad(format!(
                         "{name} is {:?}, expected [{}, {}]",
@@ -127,9 +97,7 @@ impl OnnxImageEncoder {
             let all = &flat[b * per_image..(b + 1) * per_image];
             let patches = all[self.spec.prefix_tokens * token_dim..].to_vec();
             let mut global = match (&self.spec.global, &global_out) {
-                (GlobalFrom::Output(_), Some(g)) => {
-                    g.index_axis(ndarray::Axis(0), b).iter().copied().collect()
-                }
+                (GlobalFrom::Output(_), Some(g)) => g.index_axis(ndarray::Axis(0), b).iter().copied().collect(),
                 (GlobalFrom::FirstToken, _) => all[..token_dim].to_vec(),
                 _ => mean_tokens(&patches, token_dim),
             };
@@ -176,9 +144,7 @@ impl ImageEncoder for OnnxImageEncoder {
 
     fn encode(&self, images: &[&RgbImage]) -> Result<Vec<ImageFeatures>> {
         if images.iter().any(|i| i.width() == 0 || i.height() == 0) {
-            return Err(ModelError::Input(
-                "an image has zero width or height".into(),
-            ));
+            return Err(ModelError::Input("an image has zero width or height".into()));
         }
         let mut out = Vec::with_capacity(images.len());
         for chunk in images.chunks(self.spec.batch_size.max(1)) {

@@ -40,24 +40,13 @@ impl Preprocessing {
     pub fn check(&self) -> Result<(), String> {
         let [w, h] = self.size;
         if w == 0 || h == 0 || self.patch == 0 {
-            return Err(format!(
-                "size {w}x{h} and patch {} must be positive",
-                self.patch
-            ));
+            return Err(format!("size {w}x{h} and patch {} must be positive", self.patch));
         }
         if w % self.patch != 0 || h % self.patch != 0 {
-            return Err(format!(
-                "size {w}x{h} is not a multiple of the patch size {}",
-                self.patch
-            ));
+            return Err(format!("size {w}x{h} is not a multiple of the patch size {}", self.patch));
         }
-        if self.std.iter().any(|s| *s == 0.0 || !s.is_finite())
-            || self.mean.iter().any(|m| !m.is_finite())
-        {
-            return Err(format!(
-                "mean {:?} / std {:?} must be finite with std non-zero",
-                self.mean, self.std
-            ));
+        if self.std.iter().any(|s| *s == 0.0 || !s.is_finite()) || self.mean.iter().any(|m| !m.is_finite()) {
+            return Err(format!("mean {:?} / std {:?} must be finite with std non-zero", self.mean, self.std));
         }
         Ok(())
     }
@@ -66,18 +55,14 @@ impl Preprocessing {
     pub fn resize_image(&self, img: &RgbImage) -> (RgbImage, ContentBox) {
         let [w, h] = self.size;
         match self.resize {
-            Resize::Squash => (
-                image::imageops::resize(img, w, h, FilterType::Triangle),
-                [0.0, 0.0, w as f32, h as f32],
-            ),
+            Resize::Squash => {
+                (image::imageops::resize(img, w, h, FilterType::Triangle), [0.0, 0.0, w as f32, h as f32])
+            }
             Resize::Letterbox => {
                 let scale = (w as f32 / img.width() as f32).min(h as f32 / img.height() as f32);
                 let nw = ((img.width() as f32 * scale).round() as u32).clamp(1, w);
                 let nh = ((img.height() as f32 * scale).round() as u32).clamp(1, h);
-                let fill = image::Rgb(
-                    self.mean
-                        .map(|m| (m * 255.0).round().clamp(0.0, 255.0) as u8),
-                );
+                let fill = image::Rgb(self.mean.map(|m| (m * 255.0).round().clamp(0.0, 255.0) as u8));
                 let mut canvas = RgbImage::from_pixel(w, h, fill);
                 let scaled = image::imageops::resize(img, nw, nh, FilterType::Triangle);
                 image::imageops::replace(&mut canvas, &scaled, 0, 0);

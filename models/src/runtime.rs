@@ -20,8 +20,7 @@ fn library_path() -> Result<PathBuf> {
 pub(crate) fn environment() -> Result<Environment> {
     ENV.get_or_init(|| {
         let lib = library_path().map_err(|e| e.to_string())?;
-        let builder =
-            ort::init_from(&lib).map_err(|e| format!("loading {}: {e}", lib.display()))?;
+        let builder = ort::init_from(&lib).map_err(|e| format!("loading {}: {e}", lib.display()))?;
         builder.with_name("raap").build().map_err(|e| e.to_string())
     })
     .clone()
@@ -32,7 +31,5 @@ pub(crate) fn environment() -> Result<Environment> {
 pub(crate) fn session(model: &Path) -> Result<Session> {
     let env = environment()?;
     let mut builder = Session::builder(&env).map_err(ModelError::ort)?;
-    builder
-        .commit_from_file(model)
-        .map_err(|e| ModelError::Ort(format!("loading {}: {e}", model.display())))
+    builder.commit_from_file(model).map_err(|e| ModelError::Ort(format!("loading {}: {e}", model.display())))
 }

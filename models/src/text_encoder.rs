@@ -26,52 +26,31 @@ impl BertTextEncoder {
         match &spec.sha256 {
             Some(sum) => manifest::verify_file(&spec.weights, sum, &spec.id)?,
             None if !spec.weights.is_file() => {
-                return Err(ModelError::Missing {
-                    what: spec.id.clone(),
-                    path: spec.weights.clone(),
-                });
+                return Err(ModelError::Missing { what: spec.id.clone(), path: spec.weights.clone() });
             }
             None => tracing::warn!(model = %spec.id, "no sha256 in the spec: weights not verified"),
         }
-        let cfg_text = std::fs::read_to_string(&spec.config).map_err(|source| ModelError::Io {
-            path: spec.config.clone(),
-            source,
-        })?;
-        let config: Config = serde_json::from_str(&cfg_text).map_err(|e| ModelError::Config {
-            path: spec.config.clone(),
-            reason: e.to_string(),
-        })?;
+        let cfg_text = std::fs::read_to_string(&spec.config)
+            .map_err(|source| ModelError::Io { path: spec.config.clone(), source })?;
+        let config: Config = serde_json::from_str(&cfg_text)
+            .map_err(|e| ModelError::Config { path: spec.config.clone(), reason: e.to_string() })?;
         if config.hidden_size != spec.dim {
             return Err(ModelError::Config {
                 path: spec.config.clone(),
-                reason: format!(
-                    "hidden_size {} but the spec says dim {}",
-                    config.hidden_size, spec.dim
-                ),
+                reason: format!("hidden_size {} but the spec says dim {}", config.hidden_size, spec.dim),
             });
         }
-        let tok_err = |e: tokenizers::Error| ModelError::Tokenizer {
-            path: spec.tokenizer.clone(),
-            reason: e.to_string(),
-        };
+        let tok_err =
+            |e: tokenizers::Error| ModelError::Tokenizer { path: spec.tokenizer.clone(), reason: e.to_string() };
         let mut tokenizer = Tokenizer::from_file(&spec.tokenizer).map_err(tok_err)?;
         tokenizer.with_padding(Some(PaddingParams::default()));
         tokenizer
-            .with_truncation(Some(TruncationParams {
-                max_length: spec.max_tokens,
-                ..Default::default()
-            }))
+            .with_truncation(Some(TruncationParams { max_length: spec.max_tokens, ..Default::default() }))
             .map_err(tok_err)?;
         // SAFETY: the weights file is verified above and not modified while mapped.
-        let vb = unsafe {
-            VarBuilder::from_mmaped_safetensors(&[&spec.weights], DType::F32, &Device::Cpu)?
-        };
+        let vb = unsafe { VarBuilder::from_mmaped_safetensors(&[&spec.weights], DType::F32, &Device::Cpu)? };
         let model = BertModel::load(vb, &config)?;
-        Ok(Self {
-            spec,
-            model,
-            tokenizer,
-        })
+        Ok(Self { spec, model, tokenizer })
     }
 
     pub fn default_minilm() -> Result<Self> {
@@ -95,16 +74,10 @@ impl TextEncoder for BertTextEncoder {
         let enc = self
             .tokenizer
             .encode_batch(texts.to_vec(), true)
-            .map_err(|e| ModelError::Tokenizer {
-                path: self.spec.tokenizer.clone(),
-                reason: e.to_string(),
-            })?;
+            .map_err(|e| ModelError::Tokenizer { path: self.spec.tokenizer.clone(), reason: e.to_string() })?;
         let (b, n) = (enc.len(), enc[0].get_ids().len());
         let ids: Vec<u32> = enc.iter().flat_map(|e| e.get_ids().to_vec()).collect();
-        let mask: Vec<u32> = enc
-            .iter()
-            .flat_map(|e| e.get_attention_mask().to_vec())
-            .collect();
+        let mask: Vec<u32> = enc.iter().flat_map(|e| e.get_attention_mask().to_vec()).collect();
         let ids = Tensor::from_vec(ids, (b, n), &Device::Cpu)?;
         let mask = Tensor::from_vec(mask, (b, n), &Device::Cpu)?;
         let hidden = self.model.forward(&ids, &ids.zeros_like()?, Some(&mask))?; // b × n × d

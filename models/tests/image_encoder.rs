@@ -3,9 +3,7 @@
 mod common;
 
 use common::{PHOTOS, flipped_crop, photo};
-use raap_models::{
-    ImageEncoder, ImageEncoderSpec, ModelError, OnnxImageEncoder, similarity::cosine,
-};
+use raap_models::{ImageEncoder, ImageEncoderSpec, ModelError, OnnxImageEncoder, similarity::cosine};
 use std::sync::OnceLock;
 
 fn encoder() -> &'static OnnxImageEncoder {
@@ -24,10 +22,7 @@ fn dimensions_and_token_grid() {
     assert_eq!(f.tokens.len(), 16 * 16 * 384);
     assert_eq!(f.source_size, [img.width(), img.height()]);
     let norm: f32 = f.global.iter().map(|x| x * x).sum::<f32>().sqrt();
-    assert!(
-        (norm - 1.0).abs() < 1e-4,
-        "global embedding not unit: {norm}"
-    );
+    assert!((norm - 1.0).abs() < 1e-4, "global embedding not unit: {norm}");
     assert!(f.tokens.iter().all(|x| x.is_finite()));
 }
 
@@ -39,12 +34,7 @@ fn deterministic_and_batch_independent() {
     let again = encoder().encode(&[&a]).unwrap();
     assert_eq!(single[0].global, again[0].global, "same input, same output");
     let batch = encoder().encode(&[&b, &a]).unwrap();
-    let diff = single[0]
-        .global
-        .iter()
-        .zip(&batch[1].global)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max);
+    let diff = single[0].global.iter().zip(&batch[1].global).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
     assert!(diff < 1e-4, "batching changed the embedding by {diff}");
 }
 
@@ -57,17 +47,8 @@ fn flipped_crop_is_nearest_its_original() {
     let view = enc.encode(&views.iter().collect::<Vec<_>>()).unwrap();
     for (i, v) in view.iter().enumerate() {
         let sims: Vec<f32> = orig.iter().map(|o| cosine(&v.global, &o.global)).collect();
-        let best = sims
-            .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.total_cmp(b.1))
-            .unwrap()
-            .0;
-        assert_eq!(
-            best, i,
-            "{}: flipped crop nearest {} (similarities {sims:?})",
-            PHOTOS[i], PHOTOS[best]
-        );
+        let best = sims.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+        assert_eq!(best, i, "{}: flipped crop nearest {} (similarities {sims:?})", PHOTOS[i], PHOTOS[best]);
     }
 }
 
@@ -102,12 +83,6 @@ fn checksum_mismatch_is_refused() {
 fn unknown_output_names_the_outputs_it_has() {
     let mut spec = ImageEncoderSpec::default_dinov2().unwrap();
     spec.tokens_output = "last_hidden_state".into();
-    let err = OnnxImageEncoder::new(spec)
-        .err()
-        .expect("must fail")
-        .to_string();
-    assert!(
-        err.contains("last_hidden_state") && err.contains("/backbone/layernorm/Add_1_output_0"),
-        "{err}"
-    );
+    let err = OnnxImageEncoder::new(spec).err().expect("must fail").to_string();
+    assert!(err.contains("last_hidden_state") && err.contains("/backbone/layernorm/Add_1_output_0"), "{err}");
 }

@@ -10,23 +10,15 @@ fn encoder() -> &'static BertTextEncoder {
 
 #[test]
 fn related_tasks_are_nearer_than_unrelated() {
-    let e = encoder()
-        .encode(&["open the drawer", "pull the drawer open", "pick up the mug"])
-        .unwrap();
+    let e = encoder().encode(&["open the drawer", "pull the drawer open", "pick up the mug"]).unwrap();
     let related = cosine(&e[0], &e[1]);
     let unrelated = cosine(&e[0], &e[2]);
-    assert!(
-        related > unrelated + 0.2,
-        "related {related} vs unrelated {unrelated}"
-    );
+    assert!(related > unrelated + 0.2, "related {related} vs unrelated {unrelated}");
 }
 
 #[test]
 fn unit_vectors_of_the_model_dimension_and_deterministic() {
-    let texts = [
-        "close microwave",
-        "a much longer instruction: please pick up the blue bottle on the left",
-    ];
+    let texts = ["close microwave", "a much longer instruction: please pick up the blue bottle on the left"];
     let a = encoder().encode(&texts).unwrap();
     assert_eq!(a.len(), 2);
     for v in &a {
@@ -36,11 +28,7 @@ fn unit_vectors_of_the_model_dimension_and_deterministic() {
     }
     // Padding inside a batch must not change a text's embedding.
     let alone = encoder().encode(&texts[..1]).unwrap();
-    let diff = alone[0]
-        .iter()
-        .zip(&a[0])
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f32::max);
+    let diff = alone[0].iter().zip(&a[0]).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
     assert!(diff < 1e-4, "batch padding changed the embedding by {diff}");
     assert_eq!(encoder().encode(&texts).unwrap(), a);
 }
@@ -51,8 +39,5 @@ fn checksum_mismatch_is_refused() {
     let dir = tempfile::tempdir().unwrap();
     spec.weights = dir.path().join("model.safetensors");
     std::fs::write(&spec.weights, b"garbage").unwrap();
-    assert!(matches!(
-        BertTextEncoder::new(spec),
-        Err(ModelError::ChecksumMismatch { .. })
-    ));
+    assert!(matches!(BertTextEncoder::new(spec), Err(ModelError::ChecksumMismatch { .. })));
 }

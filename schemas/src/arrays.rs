@@ -4,8 +4,7 @@
 use std::sync::Arc;
 
 use arrow::array::{
-    Array, ArrayRef, AsArray, FixedSizeListArray, Float64Array, ListArray, PrimitiveArray,
-    StructArray, UInt32Array,
+    Array, ArrayRef, AsArray, FixedSizeListArray, Float64Array, ListArray, PrimitiveArray, StructArray, UInt32Array,
 };
 use arrow::buffer::{NullBuffer, OffsetBuffer, ScalarBuffer};
 use arrow::datatypes::{ArrowPrimitiveType, Float32Type, Float64Type, UInt32Type};
@@ -23,18 +22,11 @@ pub(crate) fn fsl_array<T: ArrowPrimitiveType>(
     let values = PrimitiveArray::<T>::new(ScalarBuffer::from(values), None);
     let field = item_field(T::DATA_TYPE);
     let nulls = valid.map(NullBuffer::from);
-    Ok(Arc::new(FixedSizeListArray::try_new(
-        field,
-        size,
-        Arc::new(values),
-        nulls,
-    )?))
+    Ok(Arc::new(FixedSizeListArray::try_new(field, size, Arc::new(values), nulls)?))
 }
 
 /// `List<FixedSizeList<Float32, 2>>` from one point list per row.
-pub(crate) fn point_list_array<'a>(
-    rows: impl Iterator<Item = &'a [[f32; 2]]>,
-) -> Result<ArrayRef, SchemaError> {
+pub(crate) fn point_list_array<'a>(rows: impl Iterator<Item = &'a [[f32; 2]]>) -> Result<ArrayRef, SchemaError> {
     let mut lengths = Vec::new();
     let mut flat = Vec::new();
     for pts in rows {
@@ -53,14 +45,10 @@ pub(crate) fn intrinsics_array<'a>(
 ) -> Result<ArrayRef, SchemaError> {
     let rows: Vec<Option<&Intrinsics>> = rows.collect();
     let f64_col = |get: fn(&Intrinsics) -> f64| -> ArrayRef {
-        Arc::new(Float64Array::from_iter_values(
-            rows.iter().map(|k| k.map_or(0.0, get)),
-        ))
+        Arc::new(Float64Array::from_iter_values(rows.iter().map(|k| k.map_or(0.0, get))))
     };
     let u32_col = |get: fn(&Intrinsics) -> u32| -> ArrayRef {
-        Arc::new(UInt32Array::from_iter_values(
-            rows.iter().map(|k| k.map_or(0, get)),
-        ))
+        Arc::new(UInt32Array::from_iter_values(rows.iter().map(|k| k.map_or(0, get))))
     };
     let children = vec![
         f64_col(|k| k.fx),
@@ -71,27 +59,14 @@ pub(crate) fn intrinsics_array<'a>(
         u32_col(|k| k.height),
     ];
     let nulls = NullBuffer::from(rows.iter().map(Option::is_some).collect::<Vec<_>>());
-    Ok(Arc::new(StructArray::try_new(
-        intrinsics_fields(),
-        children,
-        Some(nulls),
-    )?))
+    Ok(Arc::new(StructArray::try_new(intrinsics_fields(), children, Some(nulls))?))
 }
 
 /// Reads a `List<FixedSizeList<Float32, 2>>` column; `None` if the item types differ.
 pub(crate) fn read_point_lists(list: &ListArray) -> Option<Vec<Vec<[f32; 2]>>> {
     let points = FixedRows::new::<Float32Type>(list.values().as_fixed_size_list_opt()?)?;
     let offsets = list.value_offsets();
-    Some(
-        offsets
-            .windows(2)
-            .map(|w| {
-                (w[0] as usize..w[1] as usize)
-                    .map(|j| points.array(j))
-                    .collect()
-            })
-            .collect(),
-    )
+    Some(offsets.windows(2).map(|w| (w[0] as usize..w[1] as usize).map(|j| points.array(j)).collect()).collect())
 }
 
 /// Reads the `intrinsics` struct column; `None` if the child types differ.
@@ -134,19 +109,9 @@ mod tests {
 
     #[test]
     fn intrinsics_nulls() {
-        let k = Intrinsics {
-            fx: 1.0,
-            fy: 2.0,
-            cx: 3.0,
-            cy: 4.0,
-            width: 5,
-            height: 6,
-        };
+        let k = Intrinsics { fx: 1.0, fy: 2.0, cx: 3.0, cy: 4.0, width: 5, height: 6 };
         let arr = intrinsics_array([Some(&k), None].into_iter()).unwrap();
         assert!(arr.is_valid(0) && arr.is_null(1));
-        assert_eq!(
-            read_intrinsics(arr.as_struct()).unwrap(),
-            vec![Some(k), None]
-        );
+        assert_eq!(read_intrinsics(arr.as_struct()).unwrap(), vec![Some(k), None]);
     }
 }

@@ -35,12 +35,9 @@ where
 /// A temp name that is unique per process and call, hidden, and marked `.tmp` for cleanup tools.
 fn temp_path(path: &Path) -> io::Result<PathBuf> {
     static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let name = path.file_name().ok_or_else(|| {
-        io::Error::new(
-            io::ErrorKind::InvalidInput,
-            format!("{}: not a file path", path.display()),
-        )
-    })?;
+    let name = path
+        .file_name()
+        .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, format!("{}: not a file path", path.display())))?;
     let n = COUNTER.fetch_add(1, Ordering::Relaxed);
     let tmp_name = format!(".{}.{}.{n}.tmp", name.to_string_lossy(), std::process::id());
     Ok(path.with_file_name(tmp_name))
@@ -104,10 +101,7 @@ mod tests {
         // The temp file existed, hidden and beside the target, while writing.
         let tmp = saw_tmp.unwrap();
         assert_eq!(tmp.len(), 1);
-        assert!(
-            tmp[0].starts_with(".out.bin.") && tmp[0].ends_with(".tmp"),
-            "{tmp:?}"
-        );
+        assert!(tmp[0].starts_with(".out.bin.") && tmp[0].ends_with(".tmp"), "{tmp:?}");
         assert_eq!(fs::read(&path).unwrap(), b"old");
         assert!(leftovers(dir.path()).is_empty());
     }

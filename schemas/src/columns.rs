@@ -1,8 +1,7 @@
 //! Checked access to a record batch's columns: presence, type and nulls, with errors naming the column.
 
 use arrow::array::{
-    Array, ArrayRef, AsArray, BinaryArray, FixedSizeListArray, ListArray, StringArray, StructArray,
-    UInt32Array,
+    Array, ArrayRef, AsArray, BinaryArray, FixedSizeListArray, ListArray, StringArray, StructArray, UInt32Array,
 };
 use arrow::datatypes::{ArrowPrimitiveType, DataType, Schema};
 use arrow::record_batch::RecordBatch;
@@ -45,17 +44,12 @@ impl<'a> Columns<'a> {
     }
 
     fn array(&self, name: &str) -> &'a ArrayRef {
-        self.batch
-            .column_by_name(name)
-            .expect("checked in Columns::check")
+        self.batch.column_by_name(name).expect("checked in Columns::check")
     }
 
     /// Error for a downcast that `check` should have made impossible.
     pub(crate) fn wrong_type(&self, name: &str) -> SchemaError {
-        let expected = self
-            .expected
-            .field_with_name(name)
-            .map(|f| f.data_type().to_string());
+        let expected = self.expected.field_with_name(name).map(|f| f.data_type().to_string());
         SchemaError::ColumnType {
             column: name.to_string(),
             expected: expected.unwrap_or_else(|_| "unknown".into()),
@@ -64,44 +58,28 @@ impl<'a> Columns<'a> {
     }
 
     pub(crate) fn strings(&self, name: &str) -> Result<&'a StringArray, SchemaError> {
-        self.array(name)
-            .as_string_opt::<i32>()
-            .ok_or_else(|| self.wrong_type(name))
+        self.array(name).as_string_opt::<i32>().ok_or_else(|| self.wrong_type(name))
     }
 
     pub(crate) fn binaries(&self, name: &str) -> Result<&'a BinaryArray, SchemaError> {
-        self.array(name)
-            .as_binary_opt::<i32>()
-            .ok_or_else(|| self.wrong_type(name))
+        self.array(name).as_binary_opt::<i32>().ok_or_else(|| self.wrong_type(name))
     }
 
     pub(crate) fn u32s(&self, name: &str) -> Result<&'a UInt32Array, SchemaError> {
-        self.array(name)
-            .as_primitive_opt::<arrow::datatypes::UInt32Type>()
-            .ok_or_else(|| self.wrong_type(name))
+        self.array(name).as_primitive_opt::<arrow::datatypes::UInt32Type>().ok_or_else(|| self.wrong_type(name))
     }
 
     pub(crate) fn structs(&self, name: &str) -> Result<&'a StructArray, SchemaError> {
-        self.array(name)
-            .as_struct_opt()
-            .ok_or_else(|| self.wrong_type(name))
+        self.array(name).as_struct_opt().ok_or_else(|| self.wrong_type(name))
     }
 
     pub(crate) fn lists(&self, name: &str) -> Result<&'a ListArray, SchemaError> {
-        self.array(name)
-            .as_list_opt::<i32>()
-            .ok_or_else(|| self.wrong_type(name))
+        self.array(name).as_list_opt::<i32>().ok_or_else(|| self.wrong_type(name))
     }
 
     /// A fixed-size list column of primitives, for row-wise slicing with [`FixedRows::row`].
-    pub(crate) fn fixed<T: ArrowPrimitiveType>(
-        &self,
-        name: &str,
-    ) -> Result<FixedRows<'a, T::Native>, SchemaError> {
-        let list = self
-            .array(name)
-            .as_fixed_size_list_opt()
-            .ok_or_else(|| self.wrong_type(name))?;
+    pub(crate) fn fixed<T: ArrowPrimitiveType>(&self, name: &str) -> Result<FixedRows<'a, T::Native>, SchemaError> {
+        let list = self.array(name).as_fixed_size_list_opt().ok_or_else(|| self.wrong_type(name))?;
         FixedRows::new::<T>(list).ok_or_else(|| self.wrong_type(name))
     }
 }
@@ -113,9 +91,7 @@ pub(crate) struct FixedRows<'a, N> {
 }
 
 impl<'a, N: arrow::datatypes::ArrowNativeType> FixedRows<'a, N> {
-    pub(crate) fn new<T: ArrowPrimitiveType<Native = N>>(
-        list: &'a FixedSizeListArray,
-    ) -> Option<Self> {
+    pub(crate) fn new<T: ArrowPrimitiveType<Native = N>>(list: &'a FixedSizeListArray) -> Option<Self> {
         let values: &[N] = list.values().as_primitive_opt::<T>()?.values();
         Some(FixedRows { list, values })
     }
@@ -132,9 +108,7 @@ impl<'a, N: arrow::datatypes::ArrowNativeType> FixedRows<'a, N> {
 
     /// `row` as an array of exactly `K` values; `check` guarantees the list size.
     pub(crate) fn array<const K: usize>(&self, row: usize) -> [N; K] {
-        self.row(row)
-            .try_into()
-            .expect("list size checked against schema")
+        self.row(row).try_into().expect("list size checked against schema")
     }
 }
 
@@ -145,16 +119,9 @@ pub(crate) fn embedding_dim(batch: &RecordBatch, name: &str) -> Result<usize, Sc
     let schema = batch.schema();
     let field = schema
         .field_with_name(name)
-        .map_err(|_| SchemaError::MissingColumn {
-            column: name.to_string(),
-            expected: expected.clone(),
-        })?;
+        .map_err(|_| SchemaError::MissingColumn { column: name.to_string(), expected: expected.clone() })?;
     match field.data_type() {
         DataType::FixedSizeList(_, n) if *n >= 0 => Ok(*n as usize),
-        other => Err(SchemaError::ColumnType {
-            column: name.to_string(),
-            expected,
-            found: other.to_string(),
-        }),
+        other => Err(SchemaError::ColumnType { column: name.to_string(), expected, found: other.to_string() }),
     }
 }

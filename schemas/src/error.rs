@@ -10,21 +10,13 @@ pub enum SchemaError {
 
     /// An entry (or task row) breaks a schema invariant.
     #[error("entry {entry_id}: field \"{field}\": {reason}")]
-    Invalid {
-        entry_id: String,
-        field: &'static str,
-        reason: String,
-    },
+    Invalid { entry_id: String, field: &'static str, reason: String },
 
     #[error("column \"{column}\" is missing; expected type {expected}")]
     MissingColumn { column: String, expected: String },
 
     #[error("column \"{column}\": expected type {expected}, found {found}")]
-    ColumnType {
-        column: String,
-        expected: String,
-        found: String,
-    },
+    ColumnType { column: String, expected: String, found: String },
 
     /// The column has the right type but unusable contents (e.g. nulls where none are allowed).
     #[error("column \"{column}\": {reason}")]
@@ -47,19 +39,13 @@ pub enum SchemaError {
 
     /// Wraps any error with the file it concerns; `inner` is kept matchable.
     #[error("{}: {inner}", path.display())]
-    InFile {
-        path: PathBuf,
-        inner: Box<SchemaError>,
-    },
+    InFile { path: PathBuf, inner: Box<SchemaError> },
 }
 
 impl SchemaError {
     /// Attaches the file path, so callers always learn which file failed.
     pub fn in_file(self, path: impl Into<PathBuf>) -> Self {
-        SchemaError::InFile {
-            path: path.into(),
-            inner: Box::new(self),
-        }
+        SchemaError::InFile { path: path.into(), inner: Box::new(self) }
     }
 
     /// The error without any file context, for matching on the cause.
@@ -77,11 +63,8 @@ mod tests {
 
     #[test]
     fn in_file_names_path_and_keeps_cause() {
-        let e = SchemaError::MissingColumn {
-            column: "direction".into(),
-            expected: "FixedSizeList<Float32,2>".into(),
-        }
-        .in_file("/tmp/m.parquet");
+        let e = SchemaError::MissingColumn { column: "direction".into(), expected: "FixedSizeList<Float32,2>".into() }
+            .in_file("/tmp/m.parquet");
         let s = e.to_string();
         assert!(s.starts_with("/tmp/m.parquet: column \"direction\""), "{s}");
         assert!(matches!(e.root(), SchemaError::MissingColumn { .. }));

@@ -28,10 +28,7 @@ impl CropBox {
     /// Whether a (sub-pixel) frame point lies inside `[x0,x1) × [y0,y1)`.
     pub fn contains(&self, px: [f32; 2]) -> bool {
         let [x, y] = px.map(f64::from);
-        x >= f64::from(self.x0)
-            && x < f64::from(self.x1)
-            && y >= f64::from(self.y0)
-            && y < f64::from(self.y1)
+        x >= f64::from(self.x0) && x < f64::from(self.x1) && y >= f64::from(self.y0) && y < f64::from(self.y1)
     }
 
     pub fn to_array(&self) -> [u32; 4] {
@@ -56,9 +53,7 @@ pub struct Intrinsics {
 
 impl Intrinsics {
     pub fn is_finite(&self) -> bool {
-        [self.fx, self.fy, self.cx, self.cy]
-            .iter()
-            .all(|v| v.is_finite())
+        [self.fx, self.fy, self.cx, self.cy].iter().all(|v| v.is_finite())
     }
 }
 
@@ -68,12 +63,7 @@ mod tests {
 
     #[test]
     fn crop_box_size_and_contains() {
-        let b = CropBox {
-            x0: 10,
-            y0: 20,
-            x1: 30,
-            y1: 25,
-        };
+        let b = CropBox { x0: 10, y0: 20, x1: 30, y1: 25 };
         assert_eq!((b.width(), b.height()), (20, 5));
         assert!(b.contains([10.0, 20.0]));
         assert!(b.contains([29.9, 24.9]));
@@ -86,12 +76,7 @@ mod tests {
 
     #[test]
     fn inverted_box_is_empty() {
-        let b = CropBox {
-            x0: 5,
-            y0: 5,
-            x1: 4,
-            y1: 9,
-        };
+        let b = CropBox { x0: 5, y0: 5, x1: 4, y1: 9 };
         assert_eq!(b.width(), 0);
         assert!(b.is_empty());
         assert!(!b.contains([4.5, 6.0]));
@@ -99,14 +84,7 @@ mod tests {
 
     #[test]
     fn intrinsics_finite() {
-        let mut k = Intrinsics {
-            fx: 500.0,
-            fy: 500.0,
-            cx: 320.0,
-            cy: 240.0,
-            width: 640,
-            height: 480,
-        };
+        let mut k = Intrinsics { fx: 500.0, fy: 500.0, cx: 320.0, cy: 240.0, width: 640, height: 480 };
         assert!(k.is_finite());
         k.cy = f64::INFINITY;
         assert!(!k.is_finite());

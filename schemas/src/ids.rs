@@ -11,9 +11,7 @@ use crate::Source;
 /// (and duplicates collide instead of piling up). NUL separators keep fields from running together.
 pub fn entry_id(source: Source, episode_id: &str, frame_index: u32) -> String {
     let mut h = Sha256::new();
-    h.update(format!(
-        "raap-entry-v1\0{source}\0{episode_id}\0{frame_index}"
-    ));
+    h.update(format!("raap-entry-v1\0{source}\0{episode_id}\0{frame_index}"));
     hex::encode(&h.finalize()[..16])
 }
 
@@ -26,16 +24,9 @@ const STOP_WORDS: [&str; 4] = ["the", "a", "an", "please"];
 /// "the", "a", "an" and "please", and joins the remaining words with single spaces.
 /// `"Open the drawer."` → `"open drawer"`; `"  Pick up   a Mug!"` → `"pick up mug"`.
 pub fn task_key(task: &str) -> String {
-    let cleaned: String = task
-        .chars()
-        .flat_map(char::to_lowercase)
-        .map(|c| if c.is_alphanumeric() { c } else { ' ' })
-        .collect();
-    cleaned
-        .split_whitespace()
-        .filter(|w| !STOP_WORDS.contains(w))
-        .collect::<Vec<_>>()
-        .join(" ")
+    let cleaned: String =
+        task.chars().flat_map(char::to_lowercase).map(|c| if c.is_alphanumeric() { c } else { ' ' }).collect();
+    cleaned.split_whitespace().filter(|w| !STOP_WORDS.contains(w)).collect::<Vec<_>>().join(" ")
 }
 
 #[cfg(test)]
@@ -45,28 +36,19 @@ mod tests {
     #[test]
     fn entry_id_is_stable() {
         // Computed once (and cross-checked with Python hashlib); changing it orphans every stored id.
-        assert_eq!(
-            entry_id(Source::DroidRlds, "ep_0001", 42),
-            "cdc2592e571648bdd58a22849e30e102"
-        );
+        assert_eq!(entry_id(Source::DroidRlds, "ep_0001", 42), "cdc2592e571648bdd58a22849e30e102");
     }
 
     #[test]
     fn entry_id_differs_for_different_inputs() {
         let base = entry_id(Source::DroidRlds, "ep_0001", 42);
         assert_eq!(base.len(), 32);
-        assert!(
-            base.chars()
-                .all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase())
-        );
+        assert!(base.chars().all(|c| c.is_ascii_hexdigit() && !c.is_ascii_uppercase()));
         assert_ne!(base, entry_id(Source::DroidRaw, "ep_0001", 42));
         assert_ne!(base, entry_id(Source::DroidRlds, "ep_0002", 42));
         assert_ne!(base, entry_id(Source::DroidRlds, "ep_0001", 43));
         // Separator matters: ("ep_1", 23) must not equal ("ep_12", 3).
-        assert_ne!(
-            entry_id(Source::Sim, "ep_1", 23),
-            entry_id(Source::Sim, "ep_12", 3)
-        );
+        assert_ne!(entry_id(Source::Sim, "ep_1", 23), entry_id(Source::Sim, "ep_12", 3));
     }
 
     #[test]

@@ -13,6 +13,7 @@ pub mod fixtures;
 mod geometry;
 mod ids;
 mod memory_batch;
+pub mod memory_dir;
 mod meta;
 mod parquet_io;
 mod schema;
@@ -26,16 +27,12 @@ pub use error::SchemaError;
 pub use geometry::{CropBox, Intrinsics};
 pub use ids::{entry_id, task_key};
 pub use memory_batch::{batch_to_entries, entries_to_batch};
+pub use memory_dir::{ManifestFile, MemoryDir, MemoryManifest, MemoryWriter};
 pub use meta::{
-    META_KEY_META, META_KEY_TEXT_MODEL, META_KEY_VERSION, MemoryMeta, ModelInfo, SCHEMA_VERSION,
-    check_version,
+    META_KEY_META, META_KEY_TEXT_MODEL, META_KEY_VERSION, MemoryMeta, ModelInfo, SCHEMA_VERSION, check_version,
 };
-pub use parquet_io::{
-    read_memory_parquet, read_task_parquet, write_memory_parquet, write_task_parquet,
-};
+pub use parquet_io::{read_memory_parquet, read_task_parquet, write_memory_parquet, write_task_parquet};
 pub use schema::{col, memory_schema};
 pub use source::Source;
-pub use task::{
-    TaskRow, batch_to_tasks, task_col, task_model_from_schema, task_schema, tasks_to_batch,
-};
+pub use task::{TaskRow, batch_to_tasks, task_col, task_model_from_schema, task_schema, tasks_to_batch};
 pub use validate::DIRECTION_NORM_TOLERANCE;

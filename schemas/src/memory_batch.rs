@@ -6,18 +6,13 @@ use arrow::array::{Array, ArrayRef, BinaryArray, StringArray, UInt32Array};
 use arrow::datatypes::{Float32Type, Float64Type, UInt32Type};
 use arrow::record_batch::RecordBatch;
 
-use crate::arrays::{
-    fsl_array, intrinsics_array, point_list_array, read_intrinsics, read_point_lists,
-};
+use crate::arrays::{fsl_array, intrinsics_array, point_list_array, read_intrinsics, read_point_lists};
 use crate::columns::{Columns, embedding_dim};
 use crate::schema::{col, dim_i32, memory_schema};
 use crate::{CropBox, MemoryEntry, MemoryMeta, SchemaError};
 
 /// Validates every entry against `meta` and builds one batch whose schema carries `meta`.
-pub fn entries_to_batch(
-    entries: &[MemoryEntry],
-    meta: &MemoryMeta,
-) -> Result<RecordBatch, SchemaError> {
+pub fn entries_to_batch(entries: &[MemoryEntry], meta: &MemoryMeta) -> Result<RecordBatch, SchemaError> {
     let dim = meta.embedding_model.dim;
     for e in entries {
         e.validate(dim)?;
@@ -25,10 +20,7 @@ pub fn entries_to_batch(
             return Err(SchemaError::Invalid {
                 entry_id: e.entry_id.clone(),
                 field: "embedding_model",
-                reason: format!(
-                    "{:?}, but the table's model is {:?}",
-                    e.embedding_model, meta.embedding_model.id
-                ),
+                reason: format!("{:?}, but the table's model is {:?}", e.embedding_model, meta.embedding_model.id),
             });
         }
     }
@@ -40,36 +32,21 @@ pub fn entries_to_batch(
     let bins = |get: fn(&MemoryEntry) -> Option<&[u8]>| -> ArrayRef {
         Arc::new(BinaryArray::from_iter(entries.iter().map(get)))
     };
-    let points = |get: fn(&MemoryEntry) -> [f32; 2]| {
-        fsl_array::<Float32Type>(2, entries.iter().flat_map(get).collect(), None)
-    };
-    let poses: Vec<f64> = entries
-        .iter()
-        .flat_map(|e| e.world_from_camera.unwrap_or([0.0; 16]))
-        .collect();
-    let pose_valid = entries
-        .iter()
-        .map(|e| e.world_from_camera.is_some())
-        .collect();
+    let points =
+        |get: fn(&MemoryEntry) -> [f32; 2]| fsl_array::<Float32Type>(2, entries.iter().flat_map(get).collect(), None);
+    let poses: Vec<f64> = entries.iter().flat_map(|e| e.world_from_camera.unwrap_or([0.0; 16])).collect();
+    let pose_valid = entries.iter().map(|e| e.world_from_camera.is_some()).collect();
 
     let columns: Vec<ArrayRef> = vec![
         strs(|e| &e.entry_id),
         strs(|e| e.source.as_str()),
         strs(|e| &e.episode_id),
-        Arc::new(UInt32Array::from_iter_values(
-            entries.iter().map(|e| e.frame_index),
-        )),
+        Arc::new(UInt32Array::from_iter_values(entries.iter().map(|e| e.frame_index))),
         strs(|e| &e.task),
         strs(|e| &e.task_key),
-        Arc::new(StringArray::from_iter(
-            entries.iter().map(|e| e.object_category.as_deref()),
-        )),
+        Arc::new(StringArray::from_iter(entries.iter().map(|e| e.object_category.as_deref()))),
         bins(|e| Some(&e.crop_png)),
-        fsl_array::<UInt32Type>(
-            4,
-            entries.iter().flat_map(|e| e.crop_box.to_array()).collect(),
-            None,
-        )?,
+        fsl_array::<UInt32Type>(4, entries.iter().flat_map(|e| e.crop_box.to_array()).collect(), None)?,
         bins(|e| e.mask_png.as_deref()),
         points(|e| e.contact_frame_px)?,
         points(|e| e.contact_crop_px)?,
@@ -77,10 +54,7 @@ pub fn entries_to_batch(
         point_list_array(entries.iter().map(|e| e.trajectory_px.as_slice()))?,
         fsl_array::<Float32Type>(
             dim_i32(dim),
-            entries
-                .iter()
-                .flat_map(|e| e.embedding.iter().copied())
-                .collect(),
+            entries.iter().flat_map(|e| e.embedding.iter().copied()).collect(),
             None,
         )?,
         strs(|e| &e.embedding_model),
@@ -121,8 +95,7 @@ pub fn batch_to_entries(batch: &RecordBatch) -> Result<Vec<MemoryEntry>, SchemaE
     let intrinsics = c.structs(col::INTRINSICS)?;
     let pose = c.fixed::<Float64Type>(col::WORLD_FROM_CAMERA)?;
 
-    let mut trajectory =
-        read_point_lists(trajectory).ok_or_else(|| c.wrong_type(col::TRAJECTORY_PX))?;
+    let mut trajectory = read_point_lists(trajectory).ok_or_else(|| c.wrong_type(col::TRAJECTORY_PX))?;
     let intrinsics = read_intrinsics(intrinsics).ok_or_else(|| c.wrong_type(col::INTRINSICS))?;
 
     let opt_bytes = |a: &BinaryArray, i: usize| a.is_valid(i).then(|| a.value(i).to_vec());

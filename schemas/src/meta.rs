@@ -35,21 +35,14 @@ pub struct MemoryMeta {
 impl MemoryMeta {
     /// Metadata for the current schema version.
     pub fn new(embedding_model: ModelInfo, text_model: Option<ModelInfo>) -> Self {
-        MemoryMeta {
-            schema_version: SCHEMA_VERSION,
-            embedding_model,
-            text_model,
-        }
+        MemoryMeta { schema_version: SCHEMA_VERSION, embedding_model, text_model }
     }
 
     /// Schema metadata entries encoding `self`.
     pub fn to_schema_metadata(&self) -> HashMap<String, String> {
         let json = serde_json::to_string(self).expect("MemoryMeta serialises");
         HashMap::from([
-            (
-                META_KEY_VERSION.to_string(),
-                self.schema_version.to_string(),
-            ),
+            (META_KEY_VERSION.to_string(), self.schema_version.to_string()),
             (META_KEY_META.to_string(), json),
         ])
     }
@@ -80,18 +73,9 @@ pub fn check_version(schema: &Schema) -> Result<(), SchemaError> {
 }
 
 /// Deserialises the JSON under `key` in the schema metadata.
-pub(crate) fn parse_json<T: for<'de> Deserialize<'de>>(
-    schema: &Schema,
-    key: &'static str,
-) -> Result<T, SchemaError> {
-    let raw = schema.metadata().get(key).ok_or(SchemaError::Metadata {
-        key,
-        reason: "missing".into(),
-    })?;
-    serde_json::from_str(raw).map_err(|e| SchemaError::Metadata {
-        key,
-        reason: e.to_string(),
-    })
+pub(crate) fn parse_json<T: for<'de> Deserialize<'de>>(schema: &Schema, key: &'static str) -> Result<T, SchemaError> {
+    let raw = schema.metadata().get(key).ok_or(SchemaError::Metadata { key, reason: "missing".into() })?;
+    serde_json::from_str(raw).map_err(|e| SchemaError::Metadata { key, reason: e.to_string() })
 }
 
 #[cfg(test)]
@@ -100,11 +84,7 @@ mod tests {
 
     fn meta() -> MemoryMeta {
         MemoryMeta::new(
-            ModelInfo {
-                id: "clip-vit-b32".into(),
-                dim: 512,
-                preprocessing: serde_json::json!({"size": 224}),
-            },
+            ModelInfo { id: "clip-vit-b32".into(), dim: 512, preprocessing: serde_json::json!({"size": 224}) },
             None,
         )
     }

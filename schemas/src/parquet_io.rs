@@ -12,8 +12,8 @@ use parquet::file::properties::WriterProperties;
 
 use crate::atomic::write_atomic;
 use crate::{
-    MemoryEntry, MemoryMeta, ModelInfo, SchemaError, TaskRow, batch_to_entries, batch_to_tasks,
-    entries_to_batch, task_model_from_schema, tasks_to_batch,
+    MemoryEntry, MemoryMeta, ModelInfo, SchemaError, TaskRow, batch_to_entries, batch_to_tasks, entries_to_batch,
+    task_model_from_schema, tasks_to_batch,
 };
 
 /// zstd level 3: the library default, a good speed/size balance for PNG-heavy rows.
@@ -53,15 +53,11 @@ pub fn write_memory_parquet(
     meta: &MemoryMeta,
 ) -> Result<(), SchemaError> {
     let path = path.as_ref();
-    entries_to_batch(entries, meta)
-        .and_then(|batch| write_batch(path, &batch))
-        .map_err(|e| e.in_file(path))
+    entries_to_batch(entries, meta).and_then(|batch| write_batch(path, &batch)).map_err(|e| e.in_file(path))
 }
 
 /// Reads a memory table, checking its schema version, columns and every entry's validity.
-pub fn read_memory_parquet(
-    path: impl AsRef<Path>,
-) -> Result<(MemoryMeta, Vec<MemoryEntry>), SchemaError> {
+pub fn read_memory_parquet(path: impl AsRef<Path>) -> Result<(MemoryMeta, Vec<MemoryEntry>), SchemaError> {
     let path = path.as_ref();
     let read = || {
         let (schema, batches) = read_batches(path)?;
@@ -80,15 +76,9 @@ pub fn read_memory_parquet(
 }
 
 /// Validates `rows` and writes the task table for text model `model`, atomically.
-pub fn write_task_parquet(
-    path: impl AsRef<Path>,
-    rows: &[TaskRow],
-    model: &ModelInfo,
-) -> Result<(), SchemaError> {
+pub fn write_task_parquet(path: impl AsRef<Path>, rows: &[TaskRow], model: &ModelInfo) -> Result<(), SchemaError> {
     let path = path.as_ref();
-    tasks_to_batch(rows, model)
-        .and_then(|batch| write_batch(path, &batch))
-        .map_err(|e| e.in_file(path))
+    tasks_to_batch(rows, model).and_then(|batch| write_batch(path, &batch)).map_err(|e| e.in_file(path))
 }
 
 /// Reads a task table and the text model recorded in it.

@@ -99,12 +99,7 @@ mod tests {
         assert_eq!(s.fields().len(), 20);
         let emb = s.field_with_name(col::EMBEDDING).unwrap();
         assert_eq!(emb.data_type(), &fsl_type(DataType::Float32, 512));
-        let nullable: Vec<&str> = s
-            .fields()
-            .iter()
-            .filter(|f| f.is_nullable())
-            .map(|f| f.name().as_str())
-            .collect();
+        let nullable: Vec<&str> = s.fields().iter().filter(|f| f.is_nullable()).map(|f| f.name().as_str()).collect();
         assert_eq!(
             nullable,
             [
@@ -117,10 +112,7 @@ mod tests {
             ]
         );
         assert_eq!(
-            s.field_with_name(col::TRAJECTORY_PX)
-                .unwrap()
-                .data_type()
-                .to_string(),
+            s.field_with_name(col::TRAJECTORY_PX).unwrap().data_type().to_string(),
             "List(non-null FixedSizeList(2 x non-null Float32))"
         );
     }

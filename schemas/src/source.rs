@@ -19,13 +19,7 @@ pub enum Source {
 }
 
 impl Source {
-    pub const ALL: [Source; 5] = [
-        Source::DroidRlds,
-        Source::DroidRaw,
-        Source::Hoi4d,
-        Source::RamPkl,
-        Source::Sim,
-    ];
+    pub const ALL: [Source; 5] = [Source::DroidRlds, Source::DroidRaw, Source::Hoi4d, Source::RamPkl, Source::Sim];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -48,13 +42,10 @@ impl FromStr for Source {
     type Err = SchemaError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Source::ALL
-            .into_iter()
-            .find(|src| src.as_str() == s)
-            .ok_or_else(|| SchemaError::UnknownSource {
-                value: s.to_string(),
-                allowed: Source::ALL.map(Source::as_str).join(", "),
-            })
+        Source::ALL.into_iter().find(|src| src.as_str() == s).ok_or_else(|| SchemaError::UnknownSource {
+            value: s.to_string(),
+            allowed: Source::ALL.map(Source::as_str).join(", "),
+        })
     }
 }
 
@@ -78,9 +69,6 @@ mod tests {
         let err = "droid".parse::<Source>().unwrap_err();
         let msg = err.to_string();
         assert!(msg.contains("\"droid\""), "{msg}");
-        assert!(
-            msg.contains("droid_rlds, droid_raw, hoi4d, ram_pkl, sim"),
-            "{msg}"
-        );
+        assert!(msg.contains("droid_rlds, droid_raw, hoi4d, ram_pkl, sim"), "{msg}");
     }
 }

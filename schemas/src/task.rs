@@ -35,30 +35,17 @@ pub struct TaskRow {
 impl TaskRow {
     /// Checks the key matches the text and the embedding has `expected_dim` finite values.
     pub fn validate(&self, expected_dim: usize) -> Result<(), SchemaError> {
-        let bad = |field, reason| SchemaError::Invalid {
-            entry_id: format!("task {:?}", self.task),
-            field,
-            reason,
-        };
+        let bad = |field, reason| SchemaError::Invalid { entry_id: format!("task {:?}", self.task), field, reason };
         let want = task_key(&self.task);
         if self.task_key != want {
-            return Err(bad(
-                "task_key",
-                format!("{:?}, expected {want:?}", self.task_key),
-            ));
+            return Err(bad("task_key", format!("{:?}, expected {want:?}", self.task_key)));
         }
         let n = self.text_embedding.len();
         if n != expected_dim {
-            return Err(bad(
-                "text_embedding",
-                format!("length {n}, expected {expected_dim}"),
-            ));
+            return Err(bad("text_embedding", format!("length {n}, expected {expected_dim}")));
         }
         if let Some(i) = self.text_embedding.iter().position(|v| !v.is_finite()) {
-            return Err(bad(
-                "text_embedding",
-                format!("non-finite value at index {i}"),
-            ));
+            return Err(bad("text_embedding", format!("non-finite value at index {i}")));
         }
         Ok(())
     }
@@ -69,11 +56,7 @@ pub fn task_schema(dim: usize) -> Schema {
     Schema::new(vec![
         Field::new(task_col::TASK, DataType::Utf8, false),
         Field::new(task_col::TASK_KEY, DataType::Utf8, false),
-        Field::new(
-            task_col::TEXT_EMBEDDING,
-            fsl_type(DataType::Float32, dim_i32(dim)),
-            false,
-        ),
+        Field::new(task_col::TEXT_EMBEDDING, fsl_type(DataType::Float32, dim_i32(dim)), false),
         Field::new(task_col::TEXT_MODEL, DataType::Utf8, false),
     ])
 }
@@ -86,28 +69,18 @@ pub fn tasks_to_batch(rows: &[TaskRow], model: &ModelInfo) -> Result<RecordBatch
             return Err(SchemaError::Invalid {
                 entry_id: format!("task {:?}", r.task),
                 field: "text_model",
-                reason: format!(
-                    "{:?}, but the table's model is {:?}",
-                    r.text_model, model.id
-                ),
+                reason: format!("{:?}, but the table's model is {:?}", r.text_model, model.id),
             });
         }
     }
     let metadata = [
         (META_KEY_VERSION.to_string(), SCHEMA_VERSION.to_string()),
-        (
-            META_KEY_TEXT_MODEL.to_string(),
-            serde_json::to_string(model).expect("ModelInfo serialises"),
-        ),
+        (META_KEY_TEXT_MODEL.to_string(), serde_json::to_string(model).expect("ModelInfo serialises")),
     ];
     let schema = task_schema(model.dim).with_metadata(metadata.into());
-    let strs = |get: fn(&TaskRow) -> &str| -> ArrayRef {
-        Arc::new(StringArray::from_iter_values(rows.iter().map(get)))
-    };
-    let emb = rows
-        .iter()
-        .flat_map(|r| r.text_embedding.iter().copied())
-        .collect();
+    let strs =
+        |get: fn(&TaskRow) -> &str| -> ArrayRef { Arc::new(StringArray::from_iter_values(rows.iter().map(get))) };
+    let emb = rows.iter().flat_map(|r| r.text_embedding.iter().copied()).collect();
     let columns = vec![
         strs(|r| &r.task),
         strs(|r| &r.task_key),
@@ -146,11 +119,7 @@ mod tests {
     use super::*;
 
     fn model() -> ModelInfo {
-        ModelInfo {
-            id: "text-m".into(),
-            dim: 3,
-            preprocessing: serde_json::json!({"lower": true}),
-        }
+        ModelInfo { id: "text-m".into(), dim: 3, preprocessing: serde_json::json!({"lower": true}) }
     }
 
     fn row(task: &str) -> TaskRow {
@@ -175,37 +144,14 @@ mod tests {
         let mut r = row("Open the drawer");
         r.text_embedding.push(1.0);
         let err = tasks_to_batch(&[r], &model()).unwrap_err();
-        assert!(
-            matches!(
-                err,
-                SchemaError::Invalid {
-                    field: "text_embedding",
-                    ..
-                }
-            ),
-            "{err}"
-        );
+        assert!(matches!(err, SchemaError::Invalid { field: "text_embedding", .. }), "{err}");
         let mut r = row("Open the drawer");
         r.text_model = "other".into();
         let err = tasks_to_batch(&[r], &model()).unwrap_err();
-        assert!(
-            matches!(
-                err,
-                SchemaError::Invalid {
-                    field: "text_model",
-                    ..
-                }
-            ),
-            "{err}"
-        );
+        assert!(matches!(err, SchemaError::Invalid { field: "text_model", .. }), "{err}");
         let mut r = row("Open the drawer");
         r.task_key = "open the drawer".into();
-        assert!(
-            r.validate(3)
-                .unwrap_err()
-                .to_string()
-                .contains("\"task_key\"")
-        );
+        assert!(r.validate(3).unwrap_err().to_string().contains("\"task_key\""));
     }
 
     #[test]
@@ -213,9 +159,6 @@ mod tests {
         let batch = tasks_to_batch(&[row("Open the drawer")], &model()).unwrap();
         let batch = batch.project(&[0, 2, 3]).unwrap();
         let err = batch_to_tasks(&batch).unwrap_err();
-        assert!(
-            err.to_string().contains("column \"task_key\" is missing"),
-            "{err}"
-        );
+        assert!(err.to_string().contains("column \"task_key\" is missing"), "{err}");
     }
 }

@@ -16,23 +16,14 @@ impl MemoryEntry {
 
         let want_id = entry_id(self.source, &self.episode_id, self.frame_index);
         if self.entry_id != want_id {
-            return Err(bad(
-                "entry_id",
-                format!("expected {want_id} from source/episode/frame"),
-            ));
+            return Err(bad("entry_id", format!("expected {want_id} from source/episode/frame")));
         }
         let want_key = task_key(&self.task);
         if self.task_key != want_key {
-            return Err(bad(
-                "task_key",
-                format!("{:?}, expected {want_key:?}", self.task_key),
-            ));
+            return Err(bad("task_key", format!("{:?}, expected {want_key:?}", self.task_key)));
         }
         if !self.crop_png.starts_with(&PNG_SIGNATURE) {
-            return Err(bad(
-                "crop_png",
-                "does not start with the PNG signature".into(),
-            ));
+            return Err(bad("crop_png", "does not start with the PNG signature".into()));
         }
 
         let b = self.crop_box;
@@ -43,11 +34,7 @@ impl MemoryEntry {
         if !b.contains(self.contact_frame_px) {
             return Err(bad(
                 "contact_frame_px",
-                format!(
-                    "{:?} outside crop box {:?}",
-                    self.contact_frame_px,
-                    b.to_array()
-                ),
+                format!("{:?} outside crop box {:?}", self.contact_frame_px, b.to_array()),
             ));
         }
         finite(&self.contact_crop_px).map_err(|r| bad("contact_crop_px", r))?;
@@ -55,12 +42,7 @@ impl MemoryEntry {
         if !(cx >= 0.0 && cx < b.width() as f32 && cy >= 0.0 && cy < b.height() as f32) {
             return Err(bad(
                 "contact_crop_px",
-                format!(
-                    "{:?} outside crop of {}x{}",
-                    self.contact_crop_px,
-                    b.width(),
-                    b.height()
-                ),
+                format!("{:?} outside crop of {}x{}", self.contact_crop_px, b.width(), b.height()),
             ));
         }
 
@@ -69,9 +51,7 @@ impl MemoryEntry {
         if (norm - 1.0).abs() > DIRECTION_NORM_TOLERANCE {
             return Err(bad(
                 "direction",
-                format!(
-                    "norm {norm:.2}, expected a unit vector (|norm-1| <= {DIRECTION_NORM_TOLERANCE:.0e})"
-                ),
+                format!("norm {norm:.2}, expected a unit vector (|norm-1| <= {DIRECTION_NORM_TOLERANCE:.0e})"),
             ));
         }
 
@@ -81,10 +61,7 @@ impl MemoryEntry {
         finite(self.trajectory_px.as_flattened()).map_err(|r| bad("trajectory_px", r))?;
 
         if self.embedding.len() != expected_dim {
-            return Err(bad(
-                "embedding",
-                format!("length {}, expected {expected_dim}", self.embedding.len()),
-            ));
+            return Err(bad("embedding", format!("length {}, expected {expected_dim}", self.embedding.len())));
         }
         finite(&self.embedding).map_err(|r| bad("embedding", r))?;
 
@@ -104,10 +81,7 @@ impl MemoryEntry {
 fn finite<T: Copy + Into<f64>>(values: &[T]) -> Result<(), String> {
     match values.iter().position(|v| !(*v).into().is_finite()) {
         None => Ok(()),
-        Some(i) => Err(format!(
-            "non-finite value {} at index {i}",
-            values[i].into()
-        )),
+        Some(i) => Err(format!("non-finite value {} at index {i}", values[i].into())),
     }
 }
 
@@ -148,10 +122,7 @@ mod tests {
         let msg = fails_on(&e, "direction");
         assert_eq!(
             msg,
-            format!(
-                "entry {}: field \"direction\": norm 0.83, expected a unit vector (|norm-1| <= 1e-3)",
-                e.entry_id
-            )
+            format!("entry {}: field \"direction\": norm 0.83, expected a unit vector (|norm-1| <= 1e-3)", e.entry_id)
         );
         // Within tolerance is fine.
         e.direction = [1.0005, 0.0];

@@ -10,8 +10,8 @@ use parquet::basic::Compression;
 use parquet::file::reader::{FileReader, SerializedFileReader};
 use raap_schemas::fixtures::{sample_entry, sample_meta};
 use raap_schemas::{
-    MemoryEntry, ModelInfo, SchemaError, TaskRow, batch_to_entries, col, entries_to_batch,
-    read_memory_parquet, read_task_parquet, task_key, write_memory_parquet, write_task_parquet,
+    MemoryEntry, ModelInfo, SchemaError, TaskRow, batch_to_entries, col, entries_to_batch, read_memory_parquet,
+    read_task_parquet, task_key, write_memory_parquet, write_task_parquet,
 };
 
 const DIM: usize = 6;
@@ -54,10 +54,7 @@ fn memory_round_trip_preserves_entries_and_meta() {
     let (meta_back, entries_back) = read_memory_parquet(&path).unwrap();
     assert_eq!(meta_back, meta);
     assert_eq!(entries_back, entries);
-    let names: Vec<_> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
     assert_eq!(names, ["memory.parquet"], "no temp files left behind");
 }
 
@@ -89,12 +86,7 @@ fn written_file_is_zstd_compressed() {
     let mut chunks = 0;
     for rg in md.row_groups() {
         for c in rg.columns() {
-            assert!(
-                matches!(c.compression(), Compression::ZSTD(_)),
-                "{}: {:?}",
-                c.column_path(),
-                c.compression()
-            );
+            assert!(matches!(c.compression(), Compression::ZSTD(_)), "{}: {:?}", c.column_path(), c.compression());
             chunks += 1;
         }
     }
@@ -110,15 +102,9 @@ fn missing_column_is_named_with_the_file() {
     let keep: Vec<usize> = (0..batch.num_columns()).filter(|&i| i != idx).collect();
     write_raw(&path, &batch.project(&keep).unwrap());
     let err = read_memory_parquet(&path).unwrap_err();
-    assert!(
-        matches!(err.root(), SchemaError::MissingColumn { column, .. } if column == "direction"),
-        "{err}"
-    );
+    assert!(matches!(err.root(), SchemaError::MissingColumn { column, .. } if column == "direction"), "{err}");
     let msg = err.to_string();
-    assert!(
-        msg.contains("no_direction.parquet") && msg.contains("column \"direction\" is missing"),
-        "{msg}"
-    );
+    assert!(msg.contains("no_direction.parquet") && msg.contains("column \"direction\" is missing"), "{msg}");
 }
 
 #[test]
@@ -128,17 +114,10 @@ fn wrong_column_type_is_named() {
     let mut cols = batch.columns().to_vec();
     cols[idx] = Arc::new(StringArray::from(vec!["0"; batch.num_rows()])) as ArrayRef;
     let mut fields: Vec<_> = batch.schema().fields().iter().cloned().collect();
-    fields[idx] = Arc::new(arrow::datatypes::Field::new(
-        col::FRAME_INDEX,
-        arrow::datatypes::DataType::Utf8,
-        false,
-    ));
+    fields[idx] = Arc::new(arrow::datatypes::Field::new(col::FRAME_INDEX, arrow::datatypes::DataType::Utf8, false));
     let bad = RecordBatch::try_new(Arc::new(arrow::datatypes::Schema::new(fields)), cols).unwrap();
     let err = batch_to_entries(&bad).unwrap_err();
-    assert_eq!(
-        err.to_string(),
-        "column \"frame_index\": expected type UInt32, found Utf8"
-    );
+    assert_eq!(err.to_string(), "column \"frame_index\": expected type UInt32, found Utf8");
 }
 
 #[test]
@@ -149,10 +128,7 @@ fn bad_source_string_is_rejected_on_read() {
     cols[idx] = Arc::new(StringArray::from(vec!["droid"; batch.num_rows()])) as ArrayRef;
     let bad = RecordBatch::try_new(batch.schema(), cols).unwrap();
     let err = batch_to_entries(&bad).unwrap_err();
-    assert!(
-        matches!(&err, SchemaError::UnknownSource { value, .. } if value == "droid"),
-        "{err}"
-    );
+    assert!(matches!(&err, SchemaError::UnknownSource { value, .. } if value == "droid"), "{err}");
 }
 
 #[test]
@@ -162,29 +138,11 @@ fn invalid_entry_is_not_written() {
     let mut entries = mixed_entries();
     entries[2].direction = [1.0, 1.0];
     let err = write_memory_parquet(&path, &entries, &sample_meta(DIM)).unwrap_err();
-    assert!(
-        matches!(
-            err.root(),
-            SchemaError::Invalid {
-                field: "direction",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err.root(), SchemaError::Invalid { field: "direction", .. }), "{err}");
     assert!(!path.exists());
     // The table's dim is the meta's: entries of another length are refused.
     let err = write_memory_parquet(&path, &mixed_entries(), &sample_meta(DIM + 1)).unwrap_err();
-    assert!(
-        matches!(
-            err.root(),
-            SchemaError::Invalid {
-                field: "embedding",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err.root(), SchemaError::Invalid { field: "embedding", .. }), "{err}");
 }
 
 #[test]
@@ -192,27 +150,14 @@ fn entry_of_other_embedding_model_is_refused() {
     let mut entries = mixed_entries();
     entries[1].embedding_model = "other-model".into();
     let err = entries_to_batch(&entries, &sample_meta(DIM)).unwrap_err();
-    assert!(
-        matches!(
-            err,
-            SchemaError::Invalid {
-                field: "embedding_model",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err, SchemaError::Invalid { field: "embedding_model", .. }), "{err}");
 }
 
 #[test]
 fn task_round_trip() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("tasks.parquet");
-    let model = ModelInfo {
-        id: "text-m".into(),
-        dim: 3,
-        preprocessing: serde_json::json!({"max_len": 77}),
-    };
+    let model = ModelInfo { id: "text-m".into(), dim: 3, preprocessing: serde_json::json!({"max_len": 77}) };
     let rows: Vec<TaskRow> = ["Open the drawer.", "Pick up a mug"]
         .iter()
         .enumerate()
@@ -239,8 +184,5 @@ fn memory_file_is_not_a_task_file() {
 #[test]
 fn missing_file_error_names_it() {
     let err = read_memory_parquet("/nonexistent/dir/m.parquet").unwrap_err();
-    assert!(
-        err.to_string().starts_with("/nonexistent/dir/m.parquet: "),
-        "{err}"
-    );
+    assert!(err.to_string().starts_with("/nonexistent/dir/m.parquet: "), "{err}");
 }

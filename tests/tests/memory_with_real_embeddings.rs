@@ -8,26 +8,17 @@ use raap_schemas::{
 };
 use std::io::Cursor;
 
-const PHOTOS: &[(&str, &str)] = &[
-    ("coffee.png", "pick up the mug"),
-    ("chelsea.png", "pet the cat"),
-    ("rocket.jpg", "open the hatch"),
-];
+const PHOTOS: &[(&str, &str)] =
+    &[("coffee.png", "pick up the mug"), ("chelsea.png", "pet the cat"), ("rocket.jpg", "open the hatch")];
 
 fn photo(name: &str) -> image::RgbImage {
-    let path = raap_models::home::raap_home()
-        .unwrap()
-        .join("data/photos")
-        .join(name);
-    image::open(&path)
-        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
-        .to_rgb8()
+    let path = raap_models::home::raap_home().unwrap().join("data/photos").join(name);
+    image::open(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display())).to_rgb8()
 }
 
 fn png(img: &image::RgbImage) -> Vec<u8> {
     let mut out = Vec::new();
-    img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png)
-        .unwrap();
+    img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png).unwrap();
     out
 }
 
@@ -53,20 +44,12 @@ fn embedded_photos_round_trip_through_parquet_and_retrieve() {
                 task_key: task_key(task),
                 object_category: None,
                 crop_png: png(img),
-                crop_box: CropBox {
-                    x0: 0,
-                    y0: 0,
-                    x1: w,
-                    y1: h,
-                },
+                crop_box: CropBox { x0: 0, y0: 0, x1: w, y1: h },
                 mask_png: None,
                 contact_frame_px: [w as f32 / 2.0, h as f32 / 2.0],
                 contact_crop_px: [w as f32 / 2.0, h as f32 / 2.0],
                 direction: [0.6, -0.8],
-                trajectory_px: vec![
-                    [w as f32 / 2.0, h as f32 / 2.0],
-                    [w as f32 / 2.0 + 6.0, h as f32 / 2.0 - 8.0],
-                ],
+                trajectory_px: vec![[w as f32 / 2.0, h as f32 / 2.0], [w as f32 / 2.0 + 6.0, h as f32 / 2.0 - 8.0]],
                 embedding: f.global,
                 embedding_model: enc.info().id,
                 frame_png: None,
@@ -85,13 +68,9 @@ fn embedded_photos_round_trip_through_parquet_and_retrieve() {
     assert_eq!(back, entries);
 
     // A flipped view of the cat finds the cat entry.
-    let query = enc
-        .encode(&[&image::imageops::flip_horizontal(&images[1])])
-        .unwrap()
-        .remove(0);
-    let best = back.iter().max_by(|a, b| {
-        cosine(&query.global, &a.embedding).total_cmp(&cosine(&query.global, &b.embedding))
-    });
+    let query = enc.encode(&[&image::imageops::flip_horizontal(&images[1])]).unwrap().remove(0);
+    let best =
+        back.iter().max_by(|a, b| cosine(&query.global, &a.embedding).total_cmp(&cosine(&query.global, &b.embedding)));
     assert_eq!(best.unwrap().task, "pet the cat");
 
     // An embedding of another length than the memory's model is refused before anything is written.
@@ -99,15 +78,6 @@ fn embedded_photos_round_trip_through_parquet_and_retrieve() {
     wrong[0].embedding.truncate(100);
     let bad = dir.path().join("bad.parquet");
     let err = write_memory_parquet(&bad, &wrong, &meta).unwrap_err();
-    assert!(
-        matches!(
-            err.root(),
-            SchemaError::Invalid {
-                field: "embedding",
-                ..
-            }
-        ),
-        "{err}"
-    );
+    assert!(matches!(err.root(), SchemaError::Invalid { field: "embedding", .. }), "{err}");
     assert!(!bad.exists());
 }

@@ -6,8 +6,8 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use raap_cli::{OutputArgs, emit, run_main};
 use raap_models::{
-    BertTextEncoder, ImageEncoder, ModelsConfig, OnnxImageEncoder, OnnxSegmenter, Segmenter,
-    TextEncoder, manifest, similarity::cosine,
+    BertTextEncoder, ImageEncoder, ModelsConfig, OnnxImageEncoder, OnnxSegmenter, Segmenter, TextEncoder, manifest,
+    similarity::cosine,
 };
 use serde::Serialize;
 use std::path::PathBuf;
@@ -15,11 +15,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 #[derive(Parser)]
-#[command(
-    name = "raap-models",
-    version,
-    about = "Check the installed models and run them on images and texts"
-)]
+#[command(name = "raap-models", version, about = "Check the installed models and run them on images and texts")]
 struct Cli {
     /// Models config (TOML, see docs/MODELS.md); default: the offline models set-up installs.
     #[arg(long, global = true)]
@@ -96,12 +92,7 @@ fn check(cfg: &ModelsConfig) -> Result<CheckReport> {
         .map(|a| {
             let path = home.join(&a.dest);
             let res = manifest::verify_file(&path, &a.sha256, &a.name);
-            ArtifactStatus {
-                name: a.name,
-                path,
-                ok: res.is_ok(),
-                error: res.err().map(|e| e.to_string()),
-            }
+            ArtifactStatus { name: a.name, path, ok: res.is_ok(), error: res.err().map(|e| e.to_string()) }
         })
         .collect();
     if let Some(bad) = artifacts.iter().find(|a| !a.ok) {
@@ -117,40 +108,19 @@ fn check(cfg: &ModelsConfig) -> Result<CheckReport> {
     let seg = OnnxSegmenter::new(cfg.segmenter.clone())?;
     let seg_ms = t.elapsed().as_millis();
     let models = vec![
-        ModelStatus {
-            role: "image",
-            id: image.info().id,
-            dim: image.dim(),
-            load_ms: image_ms,
-        },
-        ModelStatus {
-            role: "text",
-            id: text.info().id,
-            dim: text.dim(),
-            load_ms: text_ms,
-        },
-        ModelStatus {
-            role: "segmenter",
-            id: seg.info().id,
-            dim: 1,
-            load_ms: seg_ms,
-        },
+        ModelStatus { role: "image", id: image.info().id, dim: image.dim(), load_ms: image_ms },
+        ModelStatus { role: "text", id: text.info().id, dim: text.dim(), load_ms: text_ms },
+        ModelStatus { role: "segmenter", id: seg.info().id, dim: 1, load_ms: seg_ms },
     ];
     Ok(CheckReport { artifacts, models })
 }
 
 fn matrix(vectors: &[Vec<f32>]) -> Vec<Vec<f32>> {
-    vectors
-        .iter()
-        .map(|a| vectors.iter().map(|b| cosine(a, b)).collect())
-        .collect()
+    vectors.iter().map(|a| vectors.iter().map(|b| cosine(a, b)).collect()).collect()
 }
 
 fn render_matrix(r: &SimilarityReport) -> String {
-    let mut s = format!(
-        "{} ({}-d), {:.1} ms per item; cosine similarities:\n",
-        r.model, r.dim, r.ms_per_item
-    );
+    let mut s = format!("{} ({}-d), {:.1} ms per item; cosine similarities:\n", r.model, r.dim, r.ms_per_item);
     for (i, label) in r.labels.iter().enumerate() {
         let row: Vec<String> = r.cosine[i].iter().map(|c| format!("{c:5.2}")).collect();
         s += &format!("{}  [{i}] {label}\n", row.join(" "));
@@ -168,26 +138,16 @@ fn main() -> ExitCode {
                 emit(cli.out, &report, |r| {
                     let mut s = format!("{} artifacts verified\n", r.artifacts.len());
                     for m in &r.models {
-                        s += &format!(
-                            "{:<10} {:<45} {:>4}-d  loaded in {} ms\n",
-                            m.role, m.id, m.dim, m.load_ms
-                        );
+                        s += &format!("{:<10} {:<45} {:>4}-d  loaded in {} ms\n", m.role, m.id, m.dim, m.load_ms);
                     }
                     s
                 })
             }
             Cmd::EmbedImage { images } => {
-                anyhow::ensure!(
-                    !images.is_empty(),
-                    raap_cli::UsageError("give at least one image".into())
-                );
+                anyhow::ensure!(!images.is_empty(), raap_cli::UsageError("give at least one image".into()));
                 let decoded = images
                     .iter()
-                    .map(|p| {
-                        Ok(image::open(p)
-                            .with_context(|| format!("reading image {}", p.display()))?
-                            .to_rgb8())
-                    })
+                    .map(|p| Ok(image::open(p).with_context(|| format!("reading image {}", p.display()))?.to_rgb8()))
                     .collect::<Result<Vec<_>>>()?;
                 let enc = OnnxImageEncoder::new(cfg.image)?;
                 let t = Instant::now();
@@ -202,10 +162,7 @@ fn main() -> ExitCode {
                 emit(cli.out, &report, render_matrix)
             }
             Cmd::EmbedText { texts } => {
-                anyhow::ensure!(
-                    !texts.is_empty(),
-                    raap_cli::UsageError("give at least one text".into())
-                );
+                anyhow::ensure!(!texts.is_empty(), raap_cli::UsageError("give at least one text".into()));
                 let enc = BertTextEncoder::new(cfg.text)?;
                 let t = Instant::now();
                 let emb = enc.encode(&texts.iter().map(String::as_str).collect::<Vec<_>>())?;
@@ -218,46 +175,27 @@ fn main() -> ExitCode {
                 };
                 emit(cli.out, &report, render_matrix)
             }
-            Cmd::Segment {
-                image,
-                out,
-                threshold,
-            } => {
+            Cmd::Segment { image, out, threshold } => {
                 anyhow::ensure!(
                     (0.0..=1.0).contains(&threshold),
                     raap_cli::UsageError(format!("--threshold {threshold} is not in 0..=1"))
                 );
-                let img = image::open(&image)
-                    .with_context(|| format!("reading image {}", image.display()))?
-                    .to_rgb8();
+                let img = image::open(&image).with_context(|| format!("reading image {}", image.display()))?.to_rgb8();
                 let seg = OnnxSegmenter::new(cfg.segmenter)?;
                 let t = Instant::now();
                 let prob = seg.segment(&img)?;
                 let ms = t.elapsed().as_millis();
                 let cut = (threshold * 255.0).round() as u8;
                 let mask = image::GrayImage::from_fn(prob.width(), prob.height(), |x, y| {
-                    image::Luma([if prob.get_pixel(x, y)[0] >= cut {
-                        255
-                    } else {
-                        0
-                    }])
+                    image::Luma([if prob.get_pixel(x, y)[0] >= cut { 255 } else { 0 }])
                 });
-                mask.save(&out)
-                    .with_context(|| format!("writing {}", out.display()))?;
-                let on: Vec<(u32, u32)> = mask
-                    .enumerate_pixels()
-                    .filter(|p| p.2[0] > 0)
-                    .map(|(x, y, _)| (x, y))
-                    .collect();
+                mask.save(&out).with_context(|| format!("writing {}", out.display()))?;
+                let on: Vec<(u32, u32)> =
+                    mask.enumerate_pixels().filter(|p| p.2[0] > 0).map(|(x, y, _)| (x, y)).collect();
                 let bbox = (!on.is_empty()).then(|| {
                     let xs = on.iter().map(|p| p.0);
                     let ys = on.iter().map(|p| p.1);
-                    [
-                        xs.clone().min().unwrap(),
-                        ys.clone().min().unwrap(),
-                        xs.max().unwrap() + 1,
-                        ys.max().unwrap() + 1,
-                    ]
+                    [xs.clone().min().unwrap(), ys.clone().min().unwrap(), xs.max().unwrap() + 1, ys.max().unwrap() + 1]
                 });
                 let report = SegmentReport {
                     model: seg.info().id,

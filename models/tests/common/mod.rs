@@ -18,16 +18,11 @@ pub const PHOTOS: &[&str] = &[
 ];
 
 pub fn photo_path(name: &str) -> PathBuf {
-    raap_models::home::raap_home()
-        .expect("run `make setup` first")
-        .join("data/photos")
-        .join(name)
+    raap_models::home::raap_home().expect("run `make setup` first").join("data/photos").join(name)
 }
 
 pub fn photo(name: &str) -> RgbImage {
-    image::open(photo_path(name))
-        .unwrap_or_else(|e| panic!("{name}: {e} (run `make setup`)"))
-        .to_rgb8()
+    image::open(photo_path(name)).unwrap_or_else(|e| panic!("{name}: {e} (run `make setup`)")).to_rgb8()
 }
 
 /// Flipped left-right, then the central 80% kept: a new view of the same scene.
