@@ -22,8 +22,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 HOME = Path(os.environ.get("RAAP_HOME", ROOT / ".raap")).resolve()
-CACHE = HOME / "cache"
-MANIFEST = ROOT / "models" / "artifacts.toml"
+# Downloads are kept here so a re-install after a checksum failure needs no network.
+CACHE = Path(os.environ.get("RAAP_SETUP_CACHE", HOME / "cache")).resolve()
+MANIFEST = Path(os.environ.get("RAAP_MANIFEST", ROOT / "models" / "artifacts.toml"))
 
 APT_PACKAGES = [
     "protobuf-compiler",  # lance
@@ -225,7 +226,8 @@ def install(art: dict) -> bool:
 
 def main() -> int:
     try:
-        apt()
+        if os.environ.get("RAAP_SETUP_SKIP_APT") != "1":
+            apt()
         artifacts = tomllib.loads(MANIFEST.read_text())["artifact"]
         made = [a["name"] for a in artifacts if install(a)]
         log(f"installed {', '.join(made)}" if made else f"all {len(artifacts)} artifacts present and verified")

@@ -14,6 +14,8 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Instant;
 
+mod bench;
+
 #[derive(Parser)]
 #[command(name = "raap-models", version, about = "Check the installed models and run them on images and texts")]
 struct Cli {
@@ -30,6 +32,12 @@ struct Cli {
 enum Cmd {
     /// Verify every installed artifact's checksum and load the three models.
     Check,
+    /// Time the models on a real photo (build with --release for meaningful numbers).
+    Bench {
+        /// Timed runs per row (after one warm-up).
+        #[arg(long, default_value_t = 10)]
+        runs: usize,
+    },
     /// Embed images and print their pairwise cosine similarities.
     EmbedImage { images: Vec<PathBuf> },
     /// Embed texts and print their pairwise cosine similarities.
@@ -133,6 +141,11 @@ fn main() -> ExitCode {
         let cli = Cli::parse();
         let cfg = ModelsConfig::load(cli.models.as_deref())?;
         match cli.cmd {
+            Cmd::Bench { runs } => {
+                anyhow::ensure!(runs > 0, raap_cli::UsageError("--runs must be at least 1".into()));
+                let rows = bench::run(&cfg, runs)?;
+                emit(cli.out, &rows, |r| bench::render(r))
+            }
             Cmd::Check => {
                 let report = check(&cfg)?;
                 emit(cli.out, &report, |r| {
