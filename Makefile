@@ -2,6 +2,8 @@
 SHELL := /bin/bash
 CARGO ?= cargo
 export RAAP_HOME ?= $(CURDIR)/.raap
+# The set-up's export venv has numpy: tests that check our .npy/.pkl writers against real numpy use it.
+export RAAP_NUMPY_PYTHON ?= $(RAAP_HOME)/cache/venv-onnx/bin/python
 
 .PHONY: setup demo test build lint bench clean-home
 
@@ -11,7 +13,7 @@ setup:
 
 ## The main job on the embedded default data (see README: what it runs today).
 demo: setup
-	$(CARGO) build --release --workspace --bins
+	$(CARGO) build --workspace --bins
 	scripts/demo.sh
 
 ## Every test of the workspace, on the real models.

@@ -1,25 +1,47 @@
 #!/usr/bin/env bash
-# `make demo`: what raap can run end to end today. The foundation issue ships the model layer, so the demo
-# checks every installed model and runs each on real photos and task phrases. The full RAAP demo (memory from
-# the simulation benchmark, trained predictor, queries, MAE table, overlays) replaces this with the query work.
+# `make demo`: the main job end to end on data the project makes itself — the MuJoCo benchmark recorded in the
+# DROID raw layout, ingested into a memory, indexed, a predictor trained, held-out scenes queried with
+# pictures, and the paper-style MAE table on the memory. Outputs in target/demo/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bin=target/release
-out=target/demo
+bin=${RAAP_BIN:-target/debug}
+out=${RAAP_DEMO_OUT:-target/demo}
+episodes=${RAAP_DEMO_EPISODES:-8}
+rm -rf "$out"
 mkdir -p "$out"
-photos=.raap/data/photos
+step() { printf '\n== %s\n' "$*"; }
 
-echo "== raap demo (foundation stage: models only; retrieval, prediction and execution are not built yet)"
-echo "== 1. installed models, checksums verified"
+step "1/7 models installed and verified"
 "$bin/raap-models" check
+
+step "2/7 simulation benchmark: $episodes demonstrations per task, DROID raw layout + ground truth"
+"$bin/raap-sim" generate --tasks open_drawer,open_microwave,pickup_mug,pickup_bottle --episodes "$episodes" \
+    --seed 1 --out "$out/sim" --layout droid-raw,gt --sheet
+"$bin/raap-sim" generate --tasks open_drawer,open_cabinet,pickup_mug,pickup_kettle --episodes 1 \
+    --seed 9000 --out "$out/heldout" --layout gt
+
+step "3/7 ingest into an affordance memory (segmented crops, directions, DINOv2 + MiniLM embeddings)"
+"$bin/raap-ingest" droid-raw "$out/sim/droid_raw" --out "$out/memory" --segmenter saliency
+
+step "4/7 task-filtered index"
+"$bin/raap-index" build --memory "$out/memory"
+
+step "5/7 train the alignment model (K = 3) on the open tasks"
+"$bin/raap-train" --memory "$out/memory" --task "open drawer" --merge "open microwave" --all --epochs 25 \
+    --out "$out/memory/checkpoint"
+
+step "6/7 held-out scenes (unseen objects; open cabinet and kettle are unseen categories): query + overlay"
+for gt in "$out"/heldout/gt/*/; do
+  name=$(basename "$gt")
+  task=$(python3 -c 'import json,sys; print(json.load(open(sys.argv[1]))["instruction"])' "$gt/gt.json" 2>/dev/null \
+         || echo "")
+  [ -n "$task" ] || continue
+  echo "-- $name: $task"
+  "$bin/raap-query" --memory "$out/memory" --image "$gt/rgb_0000.png" --task "$task" --viz "$out/query_$name.png" || true
+done
+
+step "7/7 MAE table (paper layout: RAM-style baseline, RAAP K=0, K=3) on 1 split of the memory"
+"$bin/raap-eval" tables --memory "$out/memory" --splits 1 --epochs 15 --out-dir "$out/eval"
+
 echo
-echo "== 2. image embeddings (DINOv2 ViT-S/14) of real photos (the stereo pair motorcycle_left/right is near-identical)"
-"$bin/raap-models" embed-image "$photos/coffee.png" "$photos/chelsea.png" "$photos/astronaut.png" "$photos/rocket.jpg" "$photos/motorcycle_left.png" "$photos/motorcycle_right.png"
-echo
-echo "== 3. task-text embeddings (all-MiniLM-L6-v2)"
-"$bin/raap-models" embed-text "open the drawer" "pull the drawer open" "open the microwave" "close the drawer" "pick up the mug"
-echo
-echo "== 4. salient-object segmentation (ISNet) of the coffee photo"
-"$bin/raap-models" segment "$photos/coffee.png" --out "$out/coffee_mask.png"
-echo
-echo "demo outputs in $out/"
+echo "demo outputs in $out/: sim/sheet.png, query_*.png, eval/results.md, eval/k_sweep.png"

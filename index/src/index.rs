@@ -1,0 +1,284 @@
+//! The in-memory index: unit vectors (owned or memory-mapped), entry ids, per-task row lists, the HNSW
+//! graph, task-text embeddings; and the planned search over them.
+
+use serde::{Deserialize, Serialize};
+
+use crate::exact::{Scored, dot, normalize, scan_rows};
+use crate::graph::{self, Graph, GraphParams};
+use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
+use crate::tasks::TaskFilter;
+use crate::{IndexError, Result};
+
+/// One task of the index: its key (`raap_schemas::task_key`), a label as first seen, its row count.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct TaskInfo {
+    pub key: String,
+    pub label: String,
+    pub rows: usize,
+}
+
+/// One search result.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Hit {
+    pub entry_id: String,
+    /// Cosine similarity of the query and the entry's image embedding.
+    pub similarity: f32,
+    /// Row of the entry in the index (memory manifest order).
+    pub row: u32,
+    /// Task key of the entry.
+    pub task: String,
+}
+
+/// Rows to add: entry ids, raw task texts and embeddings (row-major, normalised here).
+#[derive(Debug, Clone, Default)]
+pub struct NewRows {
+    pub ids: Vec<String>,
+    pub tasks: Vec<String>,
+    pub vectors: Vec<f32>,
+}
+
+/// The f32 matrix for exact scans: owned after a build, memory-mapped after an open.
+pub(crate) enum Matrix {
+    Owned(Vec<f32>),
+    Mapped(memmap2::Mmap),
+}
+
+impl Matrix {
+    pub(crate) fn as_slice(&self) -> &[f32] {
+        match self {
+            Matrix::Owned(v) => v,
+            Matrix::Mapped(m) => bytemuck::cast_slice(&m[..]),
+        }
+    }
+}
+
+/// A task-filtered top-k index over one memory's image embeddings.
+pub struct Index {
+    pub(crate) model_id: String,
+    pub(crate) dim: usize,
+    /// Text model of `task_text`; `None` when tasks have no embeddings (synthetic benchmarks).
+    pub(crate) text_model_id: Option<String>,
+    pub(crate) text_dim: usize,
+    pub(crate) tasks: Vec<TaskInfo>,
+    /// `tasks.len() × text_dim` unit task-text embeddings.
+    pub(crate) task_text: Vec<f32>,
+    pub(crate) vectors: Matrix,
+    pub(crate) ids: Vec<String>,
+    pub(crate) row_task: Vec<u32>,
+    pub(crate) task_rows: Vec<Vec<u32>>,
+    pub(crate) graph: Graph,
+    pub(crate) params: GraphParams,
+    /// Planner settings used by [`Index::search`]; change freely.
+    pub planner: PlannerConfig,
+}
+
+impl Index {
+    /// Builds an index in memory (no files) over `rows` of image model `model_id` (dimension `dim`).
+    pub fn from_rows(model_id: &str, dim: usize, rows: NewRows, params: GraphParams) -> Result<Self> {
+        let mut index = Index {
+            model_id: model_id.to_string(),
+            dim,
+            text_model_id: None,
+            text_dim: 0,
+            tasks: Vec::new(),
+            task_text: Vec::new(),
+            vectors: Matrix::Owned(Vec::new()),
+            ids: Vec::new(),
+            row_task: Vec::new(),
+            task_rows: Vec::new(),
+            graph: graph::build(&[], dim, 0..0, params),
+            params,
+            planner: PlannerConfig::default(),
+        };
+        let n = index.push_rows(rows)?;
+        index.graph = graph::build(index.vectors.as_slice(), dim, 0..n, params);
+        Ok(index)
+    }
+
+    /// Adds rows: they join the matrix, the task lists and the existing graph (no rebuild).
+    /// Returns the indices of tasks that are new (their text embeddings are still to be set).
+    pub fn append(&mut self, rows: NewRows) -> Result<Vec<usize>> {
+        let (start, old_tasks) = (self.ids.len(), self.tasks.len());
+        let n = self.push_rows(rows)?;
+        graph::insert(&mut self.graph, self.vectors.as_slice(), self.dim, start..start + n);
+        Ok((old_tasks..self.tasks.len()).collect())
+    }
+
+    /// Validates and stores rows (matrix, ids, task lists); returns how many were added.
+    fn push_rows(&mut self, rows: NewRows) -> Result<usize> {
+        let NewRows { ids, tasks, mut vectors } = rows;
+        let n = ids.len();
+        if tasks.len() != n || vectors.len() != n * self.dim {
+            return Err(IndexError::invalid(
+                "index rows",
+                format!("{n} ids, {} tasks, {} values (dimension {})", tasks.len(), vectors.len(), self.dim),
+            ));
+        }
+        if self.ids.len() + n > u32::MAX as usize {
+            return Err(IndexError::invalid("index rows", "more than 2^32 rows"));
+        }
+        if let Some(bad) = ids.iter().find(|id| id.is_empty() || id.contains('\n')) {
+            return Err(IndexError::invalid("entry id", format!("{bad:?}: empty or has a line break")));
+        }
+        for (i, v) in vectors.chunks_exact_mut(self.dim).enumerate() {
+            normalize(v, &format!("embedding of entry {}", ids[i]))?;
+        }
+        let mut owned = match std::mem::replace(&mut self.vectors, Matrix::Owned(Vec::new())) {
+            Matrix::Owned(v) => v,
+            Matrix::Mapped(m) => bytemuck::cast_slice::<u8, f32>(&m[..]).to_vec(),
+        };
+        owned.extend_from_slice(&vectors);
+        self.vectors = Matrix::Owned(owned);
+        for (id, task) in ids.into_iter().zip(tasks) {
+            let key = raap_schemas::task_key(&task);
+            let t = match self.tasks.iter().position(|t| t.key == key) {
+                Some(t) => t,
+                None => {
+                    self.tasks.push(TaskInfo { key, label: task, rows: 0 });
+                    self.task_rows.push(Vec::new());
+                    self.task_text.extend(std::iter::repeat_n(0.0, self.text_dim));
+                    self.tasks.len() - 1
+                }
+            };
+            let row = self.ids.len() as u32;
+            self.tasks[t].rows += 1;
+            self.task_rows[t].push(row);
+            self.row_task.push(t as u32);
+            self.ids.push(id);
+        }
+        Ok(n)
+    }
+
+    pub fn model_id(&self) -> &str {
+        &self.model_id
+    }
+
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+
+    pub fn len(&self) -> usize {
+        self.ids.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.ids.is_empty()
+    }
+
+    pub fn tasks(&self) -> &[TaskInfo] {
+        &self.tasks
+    }
+
+    pub fn text_model_id(&self) -> Option<&str> {
+        self.text_model_id.as_deref()
+    }
+
+    pub fn graph_params(&self) -> GraphParams {
+        self.params
+    }
+
+    /// Row of an entry id.
+    pub fn row_of(&self, entry_id: &str) -> Option<u32> {
+        self.ids.iter().position(|id| id == entry_id).map(|r| r as u32)
+    }
+
+    /// Task index (into [`Index::tasks`]) of a row.
+    pub fn row_task_of(&self, row: u32) -> u32 {
+        self.row_task[row as usize]
+    }
+
+    /// The stored unit embedding of a row.
+    pub fn vector(&self, row: u32) -> &[f32] {
+        let s = row as usize * self.dim;
+        &self.vectors.as_slice()[s..s + self.dim]
+    }
+
+    /// Top-k entries of the allowed tasks by cosine similarity to `query`, best first.
+    /// Returns min(k, allowed rows) hits.
+    pub fn search(&self, query: &[f32], filter: &TaskFilter, k: usize) -> Result<Vec<Hit>> {
+        Ok(self.search_planned(query, filter, k, None)?.0)
+    }
+
+    /// [`Index::search`] with the plan forced or chosen (`None`), and what the search did.
+    pub fn search_planned(
+        &self,
+        query: &[f32],
+        filter: &TaskFilter,
+        k: usize,
+        force: ForcePlan,
+    ) -> Result<(Vec<Hit>, SearchStats)> {
+        let q = self.unit_query(query)?;
+        let (scored, stats) = self.search_rows(&q, filter.task_ids(), k, force);
+        let hits = scored
+            .into_iter()
+            .map(|s| Hit {
+                entry_id: self.ids[s.row as usize].clone(),
+                similarity: s.sim,
+                row: s.row,
+                task: self.tasks[self.row_task[s.row as usize] as usize].key.clone(),
+            })
+            .collect();
+        Ok((hits, stats))
+    }
+
+    /// A normalised copy of a query embedding, its dimension checked.
+    pub fn unit_query(&self, query: &[f32]) -> Result<Vec<f32>> {
+        if query.len() != self.dim {
+            return Err(IndexError::Dimension {
+                what: format!("query embedding (index model {:?})", self.model_id),
+                found: query.len(),
+                expected: self.dim,
+            });
+        }
+        let mut q = query.to_vec();
+        normalize(&mut q, "query embedding")?;
+        Ok(q)
+    }
+
+    /// The planned search on a unit query over rows of `task_ids` (sorted, unique task indices).
+    pub fn search_rows(&self, q: &[f32], task_ids: &[u32], k: usize, force: ForcePlan) -> (Vec<Scored>, SearchStats) {
+        let vectors = self.vectors.as_slice();
+        let lists = || task_ids.iter().map(|&t| self.task_rows[t as usize].as_slice());
+        let allowed_rows: usize = lists().map(<[u32]>::len).sum();
+        let want = k.min(allowed_rows);
+        let plan = choose(&self.planner, allowed_rows, self.len(), force);
+        let mut stats = SearchStats { plan, allowed_rows, ef: 0, graph_tries: 0, exact_fallback: false };
+        if want == 0 {
+            return (Vec::new(), stats);
+        }
+        if plan == Plan::Exact {
+            return (scan_rows(vectors, self.dim, lists(), q, k), stats);
+        }
+        let mut mask = vec![false; self.tasks.len()];
+        for &t in task_ids {
+            mask[t as usize] = true;
+        }
+        let row_task = &self.row_task;
+        let allowed = |id: &usize| mask[row_task[*id] as usize];
+        // Every row allowed: an unfiltered walk is the same search without the per-node test.
+        let filter: Option<&dyn hnsw_rs::prelude::FilterT> =
+            if allowed_rows == self.len() { None } else { Some(&allowed) };
+        let mut ef = self.planner.ef.max(k);
+        loop {
+            stats.graph_tries += 1;
+            stats.ef = ef;
+            let rows = graph::search(&self.graph, q, k, ef, filter);
+            let mut found: Vec<Scored> = rows
+                .into_iter()
+                .filter(|&r| r < self.len() && allowed(&r))
+                .map(|r| Scored { row: r as u32, sim: dot(&vectors[r * self.dim..(r + 1) * self.dim], q) })
+                .collect();
+            if found.len() >= want {
+                found.sort_unstable_by(|a, b| b.cmp(a));
+                found.truncate(k);
+                return (found, stats);
+            }
+            if ef >= self.planner.ef_max {
+                stats.exact_fallback = true;
+                tracing::debug!(ef, found = found.len(), want, "graph returned too few allowed rows: exact scan");
+                return (scan_rows(vectors, self.dim, lists(), q, k), stats);
+            }
+            ef = (ef * 2).min(self.planner.ef_max);
+        }
+    }
+}

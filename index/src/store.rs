@@ -1,0 +1,286 @@
+//! The index on disk, beside its memory:
+//!
+//! ```text
+//! <memory>/index/header.json          written last, atomically: format, models, counts, memory hash, checksums
+//! <memory>/index/gen-<n>/vectors.f32  count × dim unit f32 (little endian, row-major), memory-mapped on open
+//! <memory>/index/gen-<n>/ids.txt      entry ids, one a line, row order
+//! <memory>/index/gen-<n>/task_rows.u32  per-task sorted row lists, concatenated in header task order
+//! <memory>/index/gen-<n>/task_text.f32  tasks × text_dim unit task-text embeddings
+//! <memory>/index/gen-<n>/graph.hnsw.{graph,data}  the hnsw_rs dump
+//! ```
+//! A build writes a fresh generation folder, then the header naming it, then removes older generations: a
+//! crash leaves the previous index intact (or no header at all), never a half-written one.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use raap_schemas::{ManifestFile, MemoryDir};
+use serde::{Deserialize, Serialize};
+
+use crate::graph::{self, GRAPH_FILES, GraphParams};
+use crate::index::{Matrix, TaskInfo};
+use crate::planner::PlannerConfig;
+use crate::{Index, IndexError, Result};
+
+pub const FORMAT_VERSION: u32 = 1;
+pub const INDEX_DIR: &str = "index";
+pub const HEADER_FILE: &str = "header.json";
+const VECTORS: &str = "vectors.f32";
+const IDS: &str = "ids.txt";
+const TASK_ROWS: &str = "task_rows.u32";
+const TASK_TEXT: &str = "task_text.f32";
+
+/// Size and CRC-32C of one index file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileSum {
+    pub bytes: u64,
+    pub crc32c: u32,
+}
+
+/// `header.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub format_version: u32,
+    /// Image embedding model of the memory.
+    pub model_id: String,
+    pub dim: usize,
+    pub count: usize,
+    pub text_model_id: Option<String>,
+    pub text_dim: usize,
+    /// `MemoryDir::manifest_sha256` of the memory indexed.
+    pub memory_manifest_sha256: String,
+    /// The memory's data files indexed, in manifest order (lets a build add only new parts).
+    pub parts: Vec<ManifestFile>,
+    pub tasks: Vec<TaskInfo>,
+    pub graph: GraphParams,
+    /// Folder (under `index/`) holding the files.
+    pub generation: String,
+    pub files: BTreeMap<String, FileSum>,
+}
+
+/// `<memory>/index`.
+pub fn index_dir(memory_root: &Path) -> PathBuf {
+    memory_root.join(INDEX_DIR)
+}
+
+fn stale(memory: &Path, reason: impl Into<String>) -> IndexError {
+    IndexError::Stale { dir: index_dir(memory), memory: memory.to_path_buf(), reason: reason.into() }
+}
+
+/// Reads the header of the index beside `memory_root`.
+pub fn read_header(memory_root: &Path) -> Result<Header> {
+    let path = index_dir(memory_root).join(HEADER_FILE);
+    let text = std::fs::read(&path).map_err(|e| stale(memory_root, format!("cannot read {}: {e}", path.display())))?;
+    let h: Header = serde_json::from_slice(&text)
+        .map_err(|e| stale(memory_root, format!("{} is not a valid header: {e}", path.display())))?;
+    if h.format_version != FORMAT_VERSION {
+        return Err(stale(memory_root, format!("format version {}, expected {FORMAT_VERSION}", h.format_version)));
+    }
+    Ok(h)
+}
+
+/// Checks that `h` was built from this memory's models; with `same_contents`, from exactly its contents.
+pub(crate) fn check_against(h: &Header, memory: &MemoryDir, same_contents: bool) -> Result<()> {
+    let (root, m) = (memory.root(), memory.manifest());
+    if h.model_id != m.embedding_model.id || h.dim != m.embedding_model.dim {
+        return Err(stale(
+            root,
+            format!(
+                "built for image model {:?} ({}-d), the memory holds {:?} ({}-d)",
+                h.model_id, h.dim, m.embedding_model.id, m.embedding_model.dim
+            ),
+        ));
+    }
+    if same_contents && h.memory_manifest_sha256 != memory.manifest_sha256() {
+        let grown = m.files.len() > h.parts.len() && m.files[..h.parts.len()] == h.parts[..];
+        let reason = if grown {
+            let rows: usize = m.files[h.parts.len()..].iter().map(|f| f.rows).sum();
+            format!(
+                "the memory gained {} part(s) ({rows} rows) since the index was built (a build adds them without a full rebuild)",
+                m.files.len() - h.parts.len()
+            )
+        } else {
+            format!(
+                "the memory changed since the index was built (manifest sha256 {}, index built from {})",
+                memory.manifest_sha256(),
+                h.memory_manifest_sha256
+            )
+        };
+        return Err(stale(root, reason));
+    }
+    Ok(())
+}
+
+fn map_file(path: &Path) -> Result<Option<memmap2::Mmap>> {
+    let f = std::fs::File::open(path).map_err(IndexError::io(path))?;
+    if f.metadata().map_err(IndexError::io(path))?.len() == 0 {
+        return Ok(None); // mmap of an empty file fails on Linux
+    }
+    // SAFETY: index files are never modified in place (a build writes a new generation), and the checksum
+    // below is taken on the mapped bytes themselves.
+    Ok(Some(unsafe { memmap2::Mmap::map(&f) }.map_err(IndexError::io(path))?))
+}
+
+fn sum_of(bytes: &[u8]) -> FileSum {
+    FileSum { bytes: bytes.len() as u64, crc32c: crc32c::crc32c(bytes) }
+}
+
+impl Index {
+    /// Opens the index beside `memory_root`, refusing one that is damaged or was built from other data or
+    /// models (the error names `raap-index build --memory DIR`). The f32 matrix is memory-mapped.
+    pub fn open(memory_root: impl AsRef<Path>) -> Result<Index> {
+        let memory = MemoryDir::open(memory_root.as_ref())?;
+        let h = read_header(memory.root())?;
+        check_against(&h, &memory, true)?;
+        Self::load(&memory, &h)
+    }
+
+    /// Loads the files `h` names, verifying sizes and checksums.
+    pub(crate) fn load(memory: &MemoryDir, h: &Header) -> Result<Index> {
+        let root = memory.root();
+        let gen_dir = index_dir(root).join(&h.generation);
+        let mut maps = BTreeMap::new();
+        for (name, want) in &h.files {
+            let path = gen_dir.join(name);
+            let map = map_file(&path).map_err(|e| stale(root, format!("{e}")))?;
+            let got = sum_of(map.as_deref().unwrap_or(&[]));
+            if got != *want {
+                return Err(stale(
+                    root,
+                    format!(
+                        "{} is damaged: {} bytes with CRC-32C {:08x}, header says {} bytes with {:08x}",
+                        path.display(),
+                        got.bytes,
+                        got.crc32c,
+                        want.bytes,
+                        want.crc32c
+                    ),
+                ));
+            }
+            maps.insert(name.clone(), map);
+        }
+        let mut take = |name: &str| -> Result<Option<memmap2::Mmap>> {
+            maps.remove(name).ok_or_else(|| stale(root, format!("header lists no {name}")))
+        };
+        let bad = |what: &str| stale(root, format!("{what} disagrees with the header"));
+        let vectors = take(VECTORS)?;
+        if vectors.as_ref().map_or(0, |m| m.len()) != h.count * h.dim * 4 {
+            return Err(bad(VECTORS));
+        }
+        let ids_map = take(IDS)?;
+        let ids_text = std::str::from_utf8(ids_map.as_deref().unwrap_or(&[])).map_err(|_| bad(IDS))?;
+        let ids: Vec<String> =
+            if h.count == 0 { Vec::new() } else { ids_text.split('\n').map(str::to_string).collect() };
+        let rows_map = take(TASK_ROWS)?;
+        let flat: Vec<u32> = rows_map
+            .as_deref()
+            .unwrap_or(&[])
+            .chunks_exact(4)
+            .map(|b| u32::from_le_bytes(b.try_into().unwrap()))
+            .collect();
+        if ids.len() != h.count || flat.len() != h.count || h.tasks.iter().map(|t| t.rows).sum::<usize>() != h.count {
+            return Err(bad("ids.txt / task_rows.u32"));
+        }
+        let mut row_task = vec![u32::MAX; h.count];
+        let mut task_rows = Vec::with_capacity(h.tasks.len());
+        let mut rest = &flat[..];
+        for (t, info) in h.tasks.iter().enumerate() {
+            let (mine, tail) = rest.split_at(info.rows);
+            for &r in mine {
+                match row_task.get_mut(r as usize) {
+                    Some(slot) if *slot == u32::MAX => *slot = t as u32,
+                    _ => return Err(bad(TASK_ROWS)),
+                }
+            }
+            task_rows.push(mine.to_vec());
+            rest = tail;
+        }
+        let text_map = take(TASK_TEXT)?;
+        let task_text: Vec<f32> = bytemuck::pod_collect_to_vec(text_map.as_deref().unwrap_or(&[]));
+        if task_text.len() != h.tasks.len() * h.text_dim {
+            return Err(bad(TASK_TEXT));
+        }
+        let graph = if h.count == 0 { graph::build(&[], h.dim, 0..0, h.graph) } else { graph::load(&gen_dir)? };
+        if graph.get_nb_point() != h.count {
+            return Err(bad("the HNSW graph's point count"));
+        }
+        Ok(Index {
+            model_id: h.model_id.clone(),
+            dim: h.dim,
+            text_model_id: h.text_model_id.clone(),
+            text_dim: h.text_dim,
+            tasks: h.tasks.clone(),
+            task_text,
+            vectors: match vectors {
+                Some(m) => Matrix::Mapped(m),
+                None => Matrix::Owned(Vec::new()),
+            },
+            ids,
+            row_task,
+            task_rows,
+            graph,
+            params: h.graph,
+            planner: PlannerConfig::default(),
+        })
+    }
+
+    /// Writes the index beside `memory` (a new generation, then the header), returning the header.
+    pub fn save(&self, memory: &MemoryDir) -> Result<Header> {
+        let dir = index_dir(memory.root());
+        let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
+        let generation = format!("gen-{nanos}-{}", std::process::id());
+        let gen_dir = dir.join(&generation);
+        std::fs::create_dir_all(&gen_dir).map_err(IndexError::io(&gen_dir))?;
+        let write = |name: &str, bytes: &[u8]| -> Result<()> {
+            let path = gen_dir.join(name);
+            std::fs::write(&path, bytes).map_err(IndexError::io(&path))
+        };
+        write(VECTORS, bytemuck::cast_slice(self.vectors.as_slice()))?;
+        write(IDS, self.ids.join("\n").as_bytes())?;
+        let flat: Vec<u8> = self.task_rows.iter().flatten().flat_map(|r| r.to_le_bytes()).collect();
+        write(TASK_ROWS, &flat)?;
+        let text: Vec<u8> = self.task_text.iter().flat_map(|v| v.to_le_bytes()).collect();
+        write(TASK_TEXT, &text)?;
+        let mut names = vec![VECTORS, IDS, TASK_ROWS, TASK_TEXT];
+        if !self.is_empty() {
+            graph::dump(&self.graph, &gen_dir)?;
+            names.extend(GRAPH_FILES);
+        }
+        let mut files = BTreeMap::new();
+        for name in names {
+            let path = gen_dir.join(name);
+            let f = std::fs::File::open(&path).map_err(IndexError::io(&path))?;
+            f.sync_all().map_err(IndexError::io(&path))?;
+            let map = map_file(&path)?;
+            files.insert(name.to_string(), sum_of(map.as_deref().unwrap_or(&[])));
+        }
+        let h = Header {
+            format_version: FORMAT_VERSION,
+            model_id: self.model_id.clone(),
+            dim: self.dim,
+            count: self.len(),
+            text_model_id: self.text_model_id.clone(),
+            text_dim: self.text_dim,
+            memory_manifest_sha256: memory.manifest_sha256().to_string(),
+            parts: memory.manifest().files.clone(),
+            tasks: self.tasks.clone(),
+            graph: self.params,
+            generation: generation.clone(),
+            files,
+        };
+        let path = dir.join(HEADER_FILE);
+        let json = serde_json::to_vec_pretty(&h).expect("header serialises");
+        raap_schemas::write_atomic(&path, |f| std::io::Write::write_all(f, &json)).map_err(IndexError::io(&path))?;
+        // Older generations are unreachable now; a failure to remove one only wastes disk.
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with("gen-")
+                && name != generation
+                && let Err(err) = std::fs::remove_dir_all(e.path())
+            {
+                tracing::warn!(path = %e.path().display(), %err, "could not remove an old index generation");
+            }
+        }
+        Ok(h)
+    }
+}

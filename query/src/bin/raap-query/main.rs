@@ -1,0 +1,191 @@
+//! `raap-query`: an image and a task in, an affordance out.
+//!
+//! Exit codes: 0 ok; 1 failure (unreadable file, empty memory, model ids that disagree, no similar task in
+//! memory — the message names the tasks that exist); 2 usage.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result};
+use clap::{Args, Parser, Subcommand};
+use raap_cli::{OutputArgs, UsageError, emit, run_main};
+use raap_query::{Answer, Engine, EngineOptions, QueryFiles, QuerySegmenter, RequestError, picture, serve};
+
+mod bench;
+
+#[derive(Parser)]
+#[command(name = "raap-query", version, about = "Predict where to act and how to move for an image and a task")]
+#[command(args_conflicts_with_subcommands = true)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Option<Cmd>,
+    #[command(flatten)]
+    engine: EngineArgs,
+    #[command(flatten)]
+    query: QueryArgs,
+    #[command(flatten)]
+    out: OutputArgs,
+}
+
+#[derive(Args, Clone)]
+struct EngineArgs {
+    /// Memory folder (made by raap-ingest, indexed by raap-index build).
+    #[arg(long)]
+    memory: Option<PathBuf>,
+    /// Predictor checkpoint folder (made by raap-train); default: <memory>/checkpoint.
+    #[arg(long)]
+    checkpoint: Option<PathBuf>,
+    /// Models config (TOML); default: the offline models.
+    #[arg(long)]
+    models: Option<PathBuf>,
+    /// Segmenter for queries without --mask/--box.
+    #[arg(long, value_enum, default_value = "saliency")]
+    segmenter: QuerySegmenter,
+    /// Task merge groups (TOML, see docs/index.md); default: the shipped groups.
+    #[arg(long)]
+    task_groups: Option<PathBuf>,
+    /// Task-text similarity threshold; default: the index's.
+    #[arg(long)]
+    task_threshold: Option<f32>,
+}
+
+#[derive(Args, Clone)]
+struct QueryArgs {
+    /// The RGB image (PNG or JPEG).
+    #[arg(long)]
+    image: Option<PathBuf>,
+    /// The task, e.g. "open the drawer".
+    #[arg(long)]
+    task: Option<String>,
+    /// References for the direction model (0 = the K=0 model).
+    #[arg(short, long, default_value_t = 3)]
+    k: usize,
+    /// Object mask (frame-sized, non-zero = object).
+    #[arg(long, conflicts_with = "bbox")]
+    mask: Option<PathBuf>,
+    /// Object box x0,y0,x1,y1 in frame pixels.
+    #[arg(long = "box")]
+    bbox: Option<String>,
+    /// Write the overlay picture here (PNG).
+    #[arg(long)]
+    viz: Option<PathBuf>,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Keep the engine loaded and answer JSON-line requests on a Unix socket.
+    Serve {
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[arg(long)]
+        socket: PathBuf,
+    },
+    /// Send one query to a serving engine.
+    Ask {
+        #[arg(long)]
+        socket: PathBuf,
+        #[command(flatten)]
+        query: QueryArgs,
+    },
+    /// End-to-end latency: cold start and warm p50/p99 per stage over repeated queries.
+    Bench {
+        #[command(flatten)]
+        engine: EngineArgs,
+        #[command(flatten)]
+        query: QueryArgs,
+        #[arg(long, default_value_t = 20)]
+        runs: usize,
+    },
+}
+
+impl EngineArgs {
+    fn options(&self) -> Result<EngineOptions> {
+        let memory = self.memory.clone().ok_or_else(|| UsageError("--memory DIR is required".into()))?;
+        Ok(EngineOptions {
+            checkpoint: self.checkpoint.clone().unwrap_or_else(|| memory.join("checkpoint")),
+            memory,
+            models: self.models.clone(),
+            segmenter: self.segmenter,
+            task_groups: self.task_groups.clone(),
+            task_threshold: self.task_threshold,
+        })
+    }
+}
+
+impl QueryArgs {
+    fn files(&self) -> Result<QueryFiles> {
+        Ok(QueryFiles {
+            image: self.image.clone().ok_or_else(|| UsageError("--image IMG is required".into()))?,
+            task: self.task.clone().ok_or_else(|| UsageError("--task TEXT is required".into()))?,
+            k: self.k,
+            mask: self.mask.clone(),
+            bbox: self.bbox.clone(),
+            viz: self.viz.clone(),
+        })
+    }
+}
+
+/// A malformed --box or -k is a usage error (exit 2); unreadable files stay failures (exit 1).
+fn as_usage(e: RequestError) -> anyhow::Error {
+    match e {
+        RequestError::Box { .. } | RequestError::K(..) | RequestError::EmptyTask => UsageError(e.to_string()).into(),
+        other => other.into(),
+    }
+}
+
+pub fn render(a: &Answer) -> String {
+    let mut s = format!(
+        "task {:?}\ncontact  ({:.1}, {:.1}) px   (match cosine {:.2})\ndirection ({:+.3}, {:+.3})  {:.1}°\nreferences:\n",
+        a.task, a.contact_px[0], a.contact_px[1], a.contact_score, a.direction[0], a.direction[1], a.angle_deg
+    );
+    for r in &a.references {
+        s += &format!(
+            "  {}  {:<24} sim {:.3}  gate {:.3}  weight {:.3}\n",
+            r.entry_id, r.task, r.similarity, r.gate, r.weight
+        );
+    }
+    s += "time (ms):";
+    for (k, v) in &a.timings_ms {
+        s += &format!(" {k} {v:.0}");
+    }
+    s
+}
+
+fn main() -> ExitCode {
+    run_main(|| {
+        let cli = Cli::parse();
+        match cli.cmd {
+            None => {
+                let files = cli.query.files()?;
+                // Inputs are checked before the (slow) engine start; the engine checks k against the model.
+                let q = files.load(usize::MAX).map_err(as_usage)?;
+                let engine = Engine::open(&cli.engine.options()?)?;
+                let (answer, _) = engine.query(&q)?;
+                if let Some(path) = &files.viz {
+                    picture(&engine, &q.image, &answer)?
+                        .save(path)
+                        .with_context(|| format!("writing {}", path.display()))?;
+                }
+                emit(cli.out, &answer, render)
+            }
+            Some(Cmd::Serve { engine, socket }) => {
+                let engine = Engine::open(&engine.options()?)?;
+                serve::serve(&engine, &socket, None).with_context(|| format!("serving on {}", socket.display()))
+            }
+            Some(Cmd::Ask { socket, query }) => {
+                let reply = serve::ask(&socket, &query.files()?)
+                    .with_context(|| format!("asking the engine on {}", socket.display()))?;
+                if reply["ok"] != true {
+                    anyhow::bail!("{}", reply["error"].as_str().unwrap_or("unknown error"));
+                }
+                let answer = &reply["answer"];
+                emit(cli.out, answer, |a| serde_json::to_string_pretty(a).unwrap_or_default())
+            }
+            Some(Cmd::Bench { engine, query, runs }) => {
+                anyhow::ensure!(runs > 0, UsageError("--runs must be at least 1".into()));
+                let report = bench::run(&engine.options()?, &query.files()?, runs)?;
+                emit(cli.out, &report, bench::render)
+            }
+        }
+    })
+}

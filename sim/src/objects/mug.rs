@@ -1,0 +1,56 @@
+//! A mug: cylinder body, dark inside, a C-shaped handle; grasped from above on the handle's top bar.
+
+use super::mjcf::{Geoms, body_open};
+use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
+use nalgebra::Vector3;
+use rand::Rng;
+use serde_json::json;
+
+pub fn generate(rng: &mut impl Rng) -> ObjectModel {
+    let radius = rng.random_range(0.035..0.048);
+    let height = rng.random_range(0.08..0.11);
+    let rgb = random_colour(rng, (0.2, 0.9), (0.4, 1.0));
+    let inner = [rgb[0] * 0.35, rgb[1] * 0.35, rgb[2] * 0.35];
+    let handle_reach = rng.random_range(0.025..0.035);
+    let handle_h = rng.random_range(0.5..0.75) * height;
+    let handle_r = rng.random_range(0.005..0.008);
+    let lift = rng.random_range(0.10..0.16);
+    let placement = super::graspable_placement(rng);
+
+    let mut g = Geoms::new("obj_mug_");
+    g.cylinder(Vector3::new(0.0, 0.0, 0.0), Vector3::new(0.0, 0.0, height), radius, rgb);
+    g.cylinder(Vector3::new(0.0, 0.0, height - 0.002), Vector3::new(0.0, 0.0, height + 0.0005), radius * 0.85, inner);
+    // Handle in the local +x half-plane: top bar, outer upright, bottom bar.
+    let zt = height / 2.0 + handle_h / 2.0;
+    let zb = height / 2.0 - handle_h / 2.0;
+    let xo = radius + handle_reach;
+    g.capsule(Vector3::new(radius * 0.9, 0.0, zt), Vector3::new(xo, 0.0, zt), handle_r, rgb);
+    g.capsule(Vector3::new(xo, 0.0, zt), Vector3::new(xo, 0.0, zb), handle_r, rgb);
+    g.capsule(Vector3::new(xo, 0.0, zb), Vector3::new(radius * 0.9, 0.0, zb), handle_r, rgb);
+    let world = format!(
+        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
+        body_open("obj_mug", Vector3::from(placement.pos_m), placement.yaw_rad),
+        g.xml
+    );
+    let grasp_local = Vector3::new(radius + handle_reach * 0.5, 0.0, zt);
+    ObjectModel {
+        kind: ObjectKind::Mug,
+        moving_body: "obj_mug".into(),
+        geom_prefix: "obj_".into(),
+        assets: String::new(),
+        world,
+        params: json!({
+            "radius_m": radius, "height_m": height, "rgb": rgb, "handle_reach_m": handle_reach,
+            "handle_height_m": handle_h, "handle_radius_m": handle_r, "lift_m": lift, "placement": placement,
+        }),
+        articulation: Articulation::Free { joint: "obj_free".into(), lift_m: lift },
+        grasp: Grasp {
+            point_m: placement.point(grasp_local).into(),
+            approach: [0.0, 0.0, -1.0],
+            closing: placement.vector(Vector3::y()).into(),
+            width_m: 2.0 * handle_r,
+        },
+        look_at_m: placement.point(Vector3::new(0.0, 0.0, height / 2.0)).into(),
+        extent_m: 2.0 * radius + handle_reach,
+    }
+}
