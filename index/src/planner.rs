@@ -33,8 +33,10 @@ impl Default for PlannerConfig {
 pub const DEFAULT_EXACT_MAX_ROWS: usize = 8_000;
 /// Measured (docs/BENCHMARKS.md, Index): at 11% of 10k rows the filtered graph took 9–15 ms, the exact scan 0.05 ms.
 pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.3;
-/// Smallest `ef` that gave recall@10 ≥ 0.99 on the clustered benchmark at every size run.
-pub const DEFAULT_EF: usize = 128;
+/// Starting `ef` of a graph search (raised until k allowed rows are found). 256, not the 128 that first
+/// reached 0.99: at 128 the unfiltered recall@10 on 5k–10k clustered vectors sat at 0.992–0.996, too close to
+/// the 0.99 goal (parallel inserts make each graph a little different).
+pub const DEFAULT_EF: usize = 256;
 
 /// Which path a search took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -85,6 +85,19 @@ pub fn sha256_tree(dir: &Path) -> Result<String> {
     Ok(hex::encode(hasher.finalize()))
 }
 
+/// Checks a model file named by a spec: against its SHA-256 when the spec gives one; else only that it exists
+/// (a user's own export may come without a checksum — said in a warning).
+pub fn verify_model_file(path: &Path, sha256: Option<&str>, id: &str) -> Result<()> {
+    match sha256 {
+        Some(sum) => verify_file(path, sum, id),
+        None if !path.is_file() => Err(ModelError::Missing { what: id.to_string(), path: path.to_path_buf() }),
+        None => {
+            tracing::warn!(model = %id, path = %path.display(), "no sha256 in the spec: model file not verified");
+            Ok(())
+        }
+    }
+}
+
 /// Refuses a missing file (or folder artifact) or one whose SHA-256 is not `expected`.
 pub fn verify_file(path: &Path, expected: &str, what: &str) -> Result<()> {
     if !path.exists() {

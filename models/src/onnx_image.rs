@@ -21,15 +21,7 @@ impl OnnxImageEncoder {
     /// Loads the model after checking its checksum (when the spec has one) and its preprocessing.
     pub fn new(spec: ImageEncoderSpec) -> Result<Self> {
         spec.preprocessing.check().map_err(|reason| ModelError::Config { path: spec.onnx.clone(), reason })?;
-        match &spec.sha256 {
-            Some(sum) => manifest::verify_file(&spec.onnx, sum, &spec.id)?,
-            None if !spec.onnx.is_file() => {
-                return Err(ModelError::Missing { what: spec.id.clone(), path: spec.onnx.clone() });
-            }
-            None => {
-                tracing::warn!(model = %spec.id, "no sha256 in the spec: model file not verified")
-            }
-        }
+        manifest::verify_model_file(&spec.onnx, spec.sha256.as_deref(), &spec.id)?;
         let session = runtime::session(&spec.onnx)?;
         for name in std::iter::once(&spec.tokens_output).chain(match &spec.global {
             GlobalFrom::Output(n) => Some(n),

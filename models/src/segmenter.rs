@@ -22,15 +22,7 @@ pub struct OnnxSegmenter {
 impl OnnxSegmenter {
     pub fn new(spec: SegmenterSpec) -> Result<Self> {
         spec.preprocessing.check().map_err(|reason| ModelError::Config { path: spec.onnx.clone(), reason })?;
-        match &spec.sha256 {
-            Some(sum) => manifest::verify_file(&spec.onnx, sum, &spec.id)?,
-            None if !spec.onnx.is_file() => {
-                return Err(ModelError::Missing { what: spec.id.clone(), path: spec.onnx.clone() });
-            }
-            None => {
-                tracing::warn!(model = %spec.id, "no sha256 in the spec: model file not verified")
-            }
-        }
+        manifest::verify_model_file(&spec.onnx, spec.sha256.as_deref(), &spec.id)?;
         let session = runtime::session(&spec.onnx)?;
         Ok(Self { spec, session: Mutex::new(session) })
     }

@@ -23,13 +23,7 @@ pub struct BertTextEncoder {
 
 impl BertTextEncoder {
     pub fn new(spec: TextEncoderSpec) -> Result<Self> {
-        match &spec.sha256 {
-            Some(sum) => manifest::verify_file(&spec.weights, sum, &spec.id)?,
-            None if !spec.weights.is_file() => {
-                return Err(ModelError::Missing { what: spec.id.clone(), path: spec.weights.clone() });
-            }
-            None => tracing::warn!(model = %spec.id, "no sha256 in the spec: weights not verified"),
-        }
+        manifest::verify_model_file(&spec.weights, spec.sha256.as_deref(), &spec.id)?;
         let cfg_text = std::fs::read_to_string(&spec.config)
             .map_err(|source| ModelError::Io { path: spec.config.clone(), source })?;
         let config: Config = serde_json::from_str(&cfg_text)
