@@ -16,7 +16,8 @@ pub use progress::{bar, spinner};
 pub fn init_tracing() {
     use tracing_subscriber::{EnvFilter, fmt};
     // hnsw_rs narrates every dump and load at info level: keep it to warnings unless RUST_LOG asks.
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,hnsw_rs=warn,anndists=warn"));
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,hnsw_rs=warn,anndists=warn"));
     // A second call (tests that run several mains) is harmless.
     let _ = fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
 }

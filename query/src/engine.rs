@@ -104,6 +104,8 @@ pub struct Engine {
     ckpt: CheckpointConfig,
     cache: TokenCache,
     filter: TaskFilterConfig,
+    /// Task text → its embedding: an operator repeats the same few tasks, and MiniLM costs ~50 ms a call.
+    task_embeddings: std::sync::Mutex<std::collections::HashMap<String, Vec<f32>>>,
     /// Milliseconds spent opening each part (the cold start).
     pub load_ms: BTreeMap<&'static str, f64>,
 }
@@ -171,7 +173,20 @@ impl Engine {
         if let Some(th) = opts.task_threshold {
             filter.threshold = th;
         }
-        Ok(Self { memory, entries, index, image, text, segmenter, model, ckpt, cache, filter, load_ms })
+        Ok(Self {
+            memory,
+            entries,
+            index,
+            image,
+            text,
+            segmenter,
+            model,
+            ckpt,
+            cache,
+            filter,
+            task_embeddings: Default::default(),
+            load_ms,
+        })
     }
 
     pub fn memory(&self) -> &MemoryDir {
@@ -216,7 +231,15 @@ impl Engine {
         timings.insert("segment_crop", ms_since(t));
 
         let t = Instant::now();
-        let task_emb = self.text.encode(&[q.task.as_str()])?.remove(0);
+        let cached = self.task_embeddings.lock().expect("cache lock").get(&q.task).cloned();
+        let task_emb = match cached {
+            Some(e) => e,
+            None => {
+                let e = self.text.encode(&[q.task.as_str()])?.remove(0);
+                self.task_embeddings.lock().expect("cache lock").insert(q.task.clone(), e.clone());
+                e
+            }
+        };
         let filter = self.index.allowed_tasks(&q.task, &task_emb, &self.filter)?;
         timings.insert("task_filter", ms_since(t));
 
