@@ -164,8 +164,10 @@ impl Engine {
         if !problems.is_empty() {
             return Err(QueryError::ModelMismatch(problems.join("; ")));
         }
-        let probe = image.encode(&[&RgbImage::new(8, 8)])?.remove(0);
-        let cache = TokenCache::open(memory.root(), mem_model, ckpt.token_pool, probe.grid, probe.token_dim)?;
+        // The token grid follows from the encoder's input size and patch; the width is what the model was trained on.
+        let pre = &image.spec().preprocessing;
+        let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
+        let cache = TokenCache::open(memory.root(), mem_model, ckpt.token_pool, grid, ckpt.model.token_dim)?;
         let mut filter = TaskFilterConfig::default();
         if let Some(p) = &opts.task_groups {
             filter.groups = raap_index::MergeGroups::load(p)?;
