@@ -26,6 +26,11 @@ pub struct BenchConfig {
     pub clusters_per_task: usize,
     /// Per-dimension noise around a cluster centre (cosine to the centre ≈ 1/√(1+σ²d)).
     pub noise: f32,
+    /// Dimension of the subspace (random per cluster) the noise lies in; `dim` (or 0) = isotropic noise
+    /// in every dimension. The total noise is the same either way.
+    pub intrinsic_dim: usize,
+    /// Isotropic per-dimension noise added on top of low-rank noise (`intrinsic_dim` < `dim`).
+    pub floor_noise: f32,
     pub queries: usize,
     pub k: usize,
     pub selectivities: Vec<f64>,
@@ -46,6 +51,8 @@ impl Default for BenchConfig {
             clusters: 256,
             clusters_per_task: 4,
             noise: 0.06,
+            intrinsic_dim: 16,
+            floor_noise: 0.01,
             queries: 200,
             k: 10,
             selectivities: vec![0.001, 0.01, 0.1, 0.3, 1.0],
@@ -68,8 +75,10 @@ pub struct BenchRow {
     pub p99_ms: f64,
     pub qps: f64,
     pub queries: usize,
-    /// Queries answered by the graph, by an exact scan, and by the exact fallback.
-    pub graph: usize,
+    /// Queries planned to the global graph, to the task graphs, to an exact scan; and those where a graph
+    /// came up short and its fallback answered.
+    pub global: usize,
+    pub task_graphs: usize,
     pub exact: usize,
     pub fallback: usize,
     pub min_hits: usize,
@@ -80,6 +89,7 @@ pub struct SizeReport {
     pub n: usize,
     pub generate_s: f64,
     pub build_s: f64,
+    pub task_graphs: usize,
     pub rss_growth_mb: f64,
     pub matrix_mb: f64,
     pub rows: Vec<BenchRow>,
@@ -97,6 +107,63 @@ pub fn zipf_sizes(n: usize, tasks: usize, s: f64) -> Vec<usize> {
 
 /// The synthetic rows: row i of task `tasks[i]`, a noisy copy of one of its task's cluster centres.
 pub fn synth(n: usize, cfg: &BenchConfig) -> NewRows {
+    synth_with_queries(n, cfg).0
+}
+
+/// Makes queries like the rows: a unit entry plus its cluster's noise.
+pub struct Queries {
+    model: Clusters,
+    row_cluster: Vec<usize>,
+}
+
+impl Queries {
+    /// `count` queries, each a noisy copy of a random one of `rows` (uniformly), seeded by `seed`.
+    pub fn sample(&self, index: &Index, rows: &[u32], count: usize, cfg: &BenchConfig, seed: u64) -> Vec<Vec<f32>> {
+        let mut rng = StdRng::seed_from_u64(seed);
+        let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
+        (0..count)
+            .map(|_| {
+                let row = rows[rng.random_range(0..rows.len())];
+                let mut q = index.vector(row).to_vec();
+                self.model.add_noise(&mut q, self.row_cluster[row as usize], cfg, &mut rng, &normal);
+                normalize(&mut q, "query").expect("non-zero");
+                q
+            })
+            .collect()
+    }
+}
+
+/// The cluster model: centres and, for low-rank noise, each cluster's noise directions.
+struct Clusters {
+    centres: Vec<Vec<f32>>,
+    /// Per cluster `intrinsic_dim` directions of N(0, I) entries (empty for isotropic noise).
+    bases: Vec<Vec<Vec<f32>>>,
+}
+
+impl Clusters {
+    /// Adds cluster `c`'s noise to `v`: σ·N(0, I), or σ·√(d/r)·Σ z_j b_j + floor·N(0, I) (same expected norm).
+    fn add_noise(&self, v: &mut [f32], c: usize, cfg: &BenchConfig, r: &mut StdRng, normal: &Normal<f32>) {
+        if self.bases[c].is_empty() {
+            for x in v.iter_mut() {
+                *x += cfg.noise * normal.sample(r);
+            }
+            return;
+        }
+        let scale = cfg.noise * (cfg.dim as f32 / cfg.intrinsic_dim as f32).sqrt();
+        for b in &self.bases[c] {
+            let z = scale * normal.sample(r);
+            for (x, y) in v.iter_mut().zip(b) {
+                *x += z * y;
+            }
+        }
+        for x in v.iter_mut() {
+            *x += cfg.floor_noise * normal.sample(r);
+        }
+    }
+}
+
+/// [`synth`] and the query maker of its clusters.
+pub fn synth_with_queries(n: usize, cfg: &BenchConfig) -> (NewRows, Queries) {
     let mut rng = StdRng::seed_from_u64(cfg.seed ^ n as u64);
     let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
     let centres: Vec<Vec<f32>> = (0..cfg.clusters)
@@ -112,20 +179,29 @@ pub fn synth(n: usize, cfg: &BenchConfig) -> NewRows {
     let mut row_task: Vec<usize> =
         zipf_sizes(n, cfg.tasks, cfg.zipf_s).iter().enumerate().flat_map(|(t, &s)| std::iter::repeat_n(t, s)).collect();
     row_task.shuffle(&mut rng);
+    let low_rank = cfg.intrinsic_dim > 0 && cfg.intrinsic_dim < cfg.dim;
+    let bases = (0..cfg.clusters)
+        .map(|_| {
+            let r = if low_rank { cfg.intrinsic_dim } else { 0 };
+            (0..r).map(|_| (0..cfg.dim).map(|_| normal.sample(&mut rng)).collect()).collect()
+        })
+        .collect();
+    let model = Clusters { centres, bases };
+    let mut row_cluster = vec![0usize; n];
     let mut vectors = vec![0.0f32; n * cfg.dim];
-    vectors.par_chunks_mut(cfg.dim).enumerate().for_each(|(i, v)| {
+    vectors.par_chunks_mut(cfg.dim).zip(row_cluster.par_iter_mut()).enumerate().for_each(|(i, (v, cluster))| {
         let mut r = StdRng::seed_from_u64(cfg.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ i as u64);
         let cl = &task_clusters[row_task[i]];
-        let c = &centres[cl[r.random_range(0..cl.len())]];
-        for (x, m) in v.iter_mut().zip(c) {
-            *x = m + cfg.noise * normal.sample(&mut r);
-        }
+        *cluster = cl[r.random_range(0..cl.len())];
+        v.copy_from_slice(&model.centres[*cluster]);
+        model.add_noise(v, *cluster, cfg, &mut r, &normal);
     });
-    NewRows {
+    let rows = NewRows {
         ids: (0..n).map(|i| format!("{i:032x}")).collect(),
         tasks: row_task.iter().map(|t| format!("task {t:02}")).collect(),
         vectors,
-    }
+    };
+    (rows, Queries { model, row_cluster })
 }
 
 /// Tasks whose sizes add up closest to `target` rows (largest first while they fit; else the smallest).
@@ -165,61 +241,67 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
     let mut reports = Vec::new();
     for &n in &cfg.sizes {
         let t0 = Instant::now();
-        let rows = synth(n, cfg);
+        let (rows, query_maker) = synth_with_queries(n, cfg);
         let generate_s = t0.elapsed().as_secs_f64();
         let rss0 = rss_mb();
         let t1 = Instant::now();
         let mut index = Index::from_rows("bench-clustered", cfg.dim, rows, cfg.graph)?;
         let build_s = t1.elapsed().as_secs_f64();
         let rss_growth_mb = rss_mb() - rss0;
+        let task_graphs = index.task_graph_count();
         progress(&format!(
-            "n={n}: generated in {generate_s:.1} s, built in {build_s:.1} s, RSS +{rss_growth_mb:.0} MB"
+            "n={n}: generated in {generate_s:.1} s, built in {build_s:.1} s ({task_graphs} task graphs), RSS +{rss_growth_mb:.0} MB"
         ));
         index.planner = cfg.planner;
-        let mut rng = StdRng::seed_from_u64(cfg.seed + 1);
-        let normal = Normal::new(0.0f32, 1.0).expect("unit normal");
-        let queries: Vec<Vec<f32>> = (0..cfg.queries)
-            .map(|_| {
-                let base = index.vector(rng.random_range(0..n) as u32);
-                let mut q: Vec<f32> = base.iter().map(|x| x + cfg.noise * normal.sample(&mut rng)).collect();
-                normalize(&mut q, "query").expect("non-zero");
-                q
-            })
-            .collect();
+        let every_row: Vec<u32> = (0..n as u32).collect();
+        let any_queries = query_maker.sample(&index, &every_row, cfg.queries, cfg, cfg.seed + 1);
         let mut out = Vec::new();
-        for &sel in &cfg.selectivities {
+        for (si, &sel) in cfg.selectivities.iter().enumerate() {
             let tasks = pick_tasks(&index, sel * n as f64);
             let allowed: usize = tasks.iter().map(|&t| index.tasks()[t as usize].rows).sum();
-            let truth: Vec<Vec<u32>> = queries
-                .iter()
-                .map(|q| index.search_rows(q, &tasks, cfg.k, Some(Plan::Exact)).0.iter().map(|s| s.row).collect())
-                .collect();
-            let mut methods: Vec<(String, PlannerConfig, Option<Plan>)> =
-                vec![("exact (brute force)".into(), cfg.planner, Some(Plan::Exact))];
+            // A query retrieves from its own task (and related ones): copies of allowed entries. The last
+            // row measures queries of any task, most of them far from every allowed row.
+            let allowed_list: Vec<u32> = tasks.iter().flat_map(|&t| index.task_rows_of(t).iter().copied()).collect();
+            let own_queries = query_maker.sample(&index, &allowed_list, cfg.queries, cfg, cfg.seed + 2 + si as u64);
+            let truth_of = |qs: &[Vec<f32>]| -> Vec<Vec<u32>> {
+                qs.iter()
+                    .map(|q| index.search_rows(q, &tasks, cfg.k, Some(Plan::Exact)).0.iter().map(|s| s.row).collect())
+                    .collect()
+            };
+            let (own_truth, any_truth) = (truth_of(&own_queries), truth_of(&any_queries));
+            let mut methods: Vec<(String, PlannerConfig, Option<Plan>, bool)> =
+                vec![("exact (brute force)".into(), cfg.planner, Some(Plan::Exact), false)];
             for &ef in &cfg.efs {
-                methods.push((format!("hnsw ef={ef}"), PlannerConfig { ef, ..cfg.planner }, Some(Plan::Graph)));
+                let planner = PlannerConfig { ef, ..cfg.planner };
+                methods.push((format!("global graph ef={ef}"), planner, Some(Plan::Graph), false));
+                methods.push((format!("task graphs ef={ef}"), planner, Some(Plan::TaskGraphs), false));
             }
-            methods.push(("planner".into(), cfg.planner, None));
-            for (method, planner, force) in methods {
+            methods.push(("planner".into(), cfg.planner, None, false));
+            if sel < 1.0 {
+                methods.push(("planner, queries of any task".into(), cfg.planner, None, true));
+            }
+            for (method, planner, force, any) in methods {
+                let (queries, truth) = if any { (&any_queries, &any_truth) } else { (&own_queries, &own_truth) };
                 index.planner = planner;
-                let (mut lat, mut hit, mut graph, mut exact, mut fallback, mut min_hits) =
-                    (Vec::new(), 0usize, 0, 0, 0, usize::MAX);
-                // A filtered graph walk over a sparse set visits most of the graph (~40 ms a query at 10k):
-                // measure it on fewer queries.
+                let (mut lat, mut hit, mut global, mut task_graphs, mut exact, mut fallback, mut min_hits) =
+                    (Vec::new(), 0usize, 0, 0, 0, 0, usize::MAX);
+                // The global graph over a sparse set widens its beam to ef_max and falls back: measure it on
+                // fewer queries.
                 let nq =
                     if force == Some(Plan::Graph) && allowed * 20 < n { queries.len().min(20) } else { queries.len() };
                 let start = Instant::now();
-                for (q, want) in queries.iter().zip(&truth).take(nq) {
+                for (q, want) in queries.iter().zip(truth.iter()).take(nq) {
                     let t = Instant::now();
                     let (got, stats) = index.search_rows(q, &tasks, cfg.k, force);
                     lat.push(t.elapsed().as_secs_f64() * 1e3);
                     hit += got.iter().filter(|s| want.contains(&s.row)).count();
                     min_hits = min_hits.min(got.len());
-                    match (stats.plan, stats.exact_fallback) {
-                        (Plan::Exact, _) => exact += 1,
-                        (Plan::Graph, true) => fallback += 1,
-                        (Plan::Graph, false) => graph += 1,
+                    match stats.plan {
+                        Plan::Exact => exact += 1,
+                        Plan::Graph => global += 1,
+                        Plan::TaskGraphs => task_graphs += 1,
                     }
+                    fallback += usize::from(stats.exact_fallback);
                 }
                 let total = start.elapsed().as_secs_f64();
                 lat.sort_by(f64::total_cmp);
@@ -233,7 +315,8 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
                     p99_ms: quantile(&lat, 0.99),
                     qps: nq as f64 / total,
                     queries: nq,
-                    graph,
+                    global,
+                    task_graphs,
                     exact,
                     fallback,
                     min_hits,
@@ -250,6 +333,7 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
             n,
             generate_s,
             build_s,
+            task_graphs,
             rss_growth_mb,
             matrix_mb: (n * cfg.dim * 4) as f64 / 1e6,
             rows: out,
@@ -260,15 +344,23 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
 
 /// The reports as Markdown tables.
 pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
+    let noise = if cfg.intrinsic_dim > 0 && cfg.intrinsic_dim < cfg.dim {
+        format!(
+            "noise σ={} per dim in a random {}-d subspace per cluster + σ={} isotropic",
+            cfg.noise, cfg.intrinsic_dim, cfg.floor_noise
+        )
+    } else {
+        format!("isotropic noise σ={} per dim", cfg.noise)
+    };
     let mut s = String::new();
     s += &format!(
-        "{} clustered {}-d unit vectors ({} clusters, σ={} per dim, {} clusters per task) over {} tasks of Zipf(s={}) \
-         sizes; {} queries (noisy copies of random entries), k={}; HNSW M={} ef_construction={}; planner \
-         exact_max_rows={} graph_min_fraction={} ef={} ef_max={}.\n\n",
+        "{} clustered {}-d unit vectors ({} clusters, {noise}, {} clusters per task) over {} tasks of Zipf(s={}) \
+         sizes; {} queries per selectivity (noisy copies, same noise, of random allowed entries; \"any task\": of random \
+         entries), k={}; HNSW M={} ef_construction={}, own \
+         graphs for tasks of > {} rows; planner exact_max_rows={} graph_min_fraction={} ef={} ef_max={}.\n\n",
         cfg.sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" / "),
         cfg.dim,
         cfg.clusters,
-        cfg.noise,
         cfg.clusters_per_task,
         cfg.tasks,
         cfg.zipf_s,
@@ -276,6 +368,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         cfg.k,
         cfg.graph.m,
         cfg.graph.ef_construction,
+        cfg.graph.task_graph_min_rows,
         cfg.planner.exact_max_rows,
         cfg.planner.graph_min_fraction,
         cfg.planner.ef,
@@ -283,23 +376,25 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
     );
     for r in reports {
         s += &format!(
-            "### n = {}\n\nbuild (normalise + parallel HNSW insert) {:.1} s; RSS growth {:.0} MB (f32 matrix {:.0} MB, the rest is \
-             the graph and its own copy of the vectors)\n\n",
-            r.n, r.build_s, r.rss_growth_mb, r.matrix_mb
+            "### n = {}\n\nbuild (normalise + parallel HNSW insert: global graph + {} task graphs) {:.1} s; RSS growth \
+             {:.0} MB (f32 matrix {:.0} MB, the rest is the graphs and their own copies of the vectors)\n\n",
+            r.n, r.task_graphs, r.build_s, r.rss_growth_mb, r.matrix_mb
         );
-        s += "| selectivity | allowed rows | method | queries | recall@k | p50 ms | p99 ms | QPS | graph / exact / fallback | min hits |\n";
+        s += "| selectivity | allowed rows | method | queries | recall@k | p50 ms | p99 ms | QPS | global / task graphs / exact / fallback | min hits |\n";
         s += "|---|---|---|---|---|---|---|---|---|---|\n";
         for row in &r.rows {
             s += &format!(
-                "| {:.2}% | {} | {} | {:.4} | {:.3} | {:.3} | {:.0} | {} / {} / {} | {} |\n",
+                "| {:.2}% | {} | {} | {} | {:.4} | {:.3} | {:.3} | {:.0} | {} / {} / {} / {} | {} |\n",
                 row.selectivity * 100.0,
                 row.allowed_rows,
                 row.method,
+                row.queries,
                 row.recall_at_k,
                 row.p50_ms,
                 row.p99_ms,
                 row.qps,
-                row.graph,
+                row.global,
+                row.task_graphs,
                 row.exact,
                 row.fallback,
                 row.min_hits

@@ -3,8 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::exact::{Scored, dot, normalize, scan_rows};
+use crate::exact::{Scored, TopK, normalize, scan_rows};
 use crate::graph::{self, Graph, GraphParams};
+use crate::links::Links;
 use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
 use crate::tasks::TaskFilter;
 use crate::{IndexError, Result};
@@ -66,7 +67,13 @@ pub struct Index {
     pub(crate) ids: Vec<String>,
     pub(crate) row_task: Vec<u32>,
     pub(crate) task_rows: Vec<Vec<u32>>,
+    /// The global graph over every row (for dense filters).
     pub(crate) graph: Graph,
+    /// Each task's own graph, for tasks of more than `params.task_graph_min_rows` rows (sparse filters).
+    pub(crate) task_graphs: Vec<Option<Graph>>,
+    /// Flat copies of the graphs' links, which searches walk (see [`crate::links`]).
+    pub(crate) links: Links,
+    pub(crate) task_links: Vec<Option<Links>>,
     pub(crate) params: GraphParams,
     /// Planner settings used by [`Index::search`]; change freely.
     pub planner: PlannerConfig,
@@ -86,22 +93,64 @@ impl Index {
             ids: Vec::new(),
             row_task: Vec::new(),
             task_rows: Vec::new(),
-            graph: graph::build(&[], dim, 0..0, params),
+            graph: graph::build(&[], dim, &[], params),
+            task_graphs: Vec::new(),
+            links: Links::empty(),
+            task_links: Vec::new(),
             params,
             planner: PlannerConfig::default(),
         };
         let n = index.push_rows(rows)?;
-        index.graph = graph::build(index.vectors.as_slice(), dim, 0..n, params);
+        let all: Vec<u32> = (0..n as u32).collect();
+        index.graph = graph::build(index.vectors.as_slice(), dim, &all, params);
+        index.grow_task_graphs(0);
+        index.refresh_links();
         Ok(index)
     }
 
-    /// Adds rows: they join the matrix, the task lists and the existing graph (no rebuild).
+    /// Adds rows: they join the matrix, the task lists and the existing graphs (no rebuild).
     /// Returns the indices of tasks that are new (their text embeddings are still to be set).
     pub fn append(&mut self, rows: NewRows) -> Result<Vec<usize>> {
         let (start, old_tasks) = (self.ids.len(), self.tasks.len());
         let n = self.push_rows(rows)?;
-        graph::insert(&mut self.graph, self.vectors.as_slice(), self.dim, start..start + n);
+        let added: Vec<u32> = (start as u32..(start + n) as u32).collect();
+        graph::insert(&mut self.graph, self.vectors.as_slice(), self.dim, &added);
+        self.grow_task_graphs(start);
+        self.refresh_links();
         Ok((old_tasks..self.tasks.len()).collect())
+    }
+
+    /// Re-copies the links of every graph (after a build, an insert or a load).
+    pub(crate) fn refresh_links(&mut self) {
+        self.links = Links::of(&self.graph);
+        self.task_links = self.task_graphs.iter().map(|g| g.as_ref().map(Links::of)).collect();
+    }
+
+    /// Inserts rows from `start` on into their tasks' graphs, building the graph of a task that has just
+    /// grown past `task_graph_min_rows` from all its rows.
+    fn grow_task_graphs(&mut self, start: usize) {
+        self.task_graphs.resize_with(self.tasks.len(), || None);
+        let vectors = self.vectors.as_slice();
+        for (t, rows) in self.task_rows.iter().enumerate() {
+            match &mut self.task_graphs[t] {
+                Some(g) => {
+                    // Row lists are ascending, so the new rows are a tail.
+                    let new = &rows[rows.partition_point(|&r| (r as usize) < start)..];
+                    if !new.is_empty() {
+                        graph::insert(g, vectors, self.dim, new);
+                    }
+                }
+                slot @ None if rows.len() > self.params.task_graph_min_rows => {
+                    *slot = Some(graph::build(vectors, self.dim, rows, self.params));
+                }
+                None => {}
+            }
+        }
+    }
+
+    /// Tasks with their own graph.
+    pub fn task_graph_count(&self) -> usize {
+        self.task_graphs.iter().flatten().count()
     }
 
     /// Validates and stores rows (matrix, ids, task lists); returns how many were added.
@@ -182,6 +231,11 @@ impl Index {
         self.ids.iter().position(|id| id == entry_id).map(|r| r as u32)
     }
 
+    /// Rows of task `t` (ascending).
+    pub fn task_rows_of(&self, t: u32) -> &[u32] {
+        &self.task_rows[t as usize]
+    }
+
     /// Task index (into [`Index::tasks`]) of a row.
     pub fn row_task_of(&self, row: u32) -> u32 {
         self.row_task[row as usize]
@@ -246,39 +300,87 @@ impl Index {
         if want == 0 {
             return (Vec::new(), stats);
         }
-        if plan == Plan::Exact {
-            return (scan_rows(vectors, self.dim, lists(), q, k), stats);
+        match plan {
+            Plan::Exact => (scan_rows(vectors, self.dim, lists(), q, k), stats),
+            Plan::Graph => {
+                if let Some(found) = self.search_global(q, task_ids, allowed_rows, k, &mut stats) {
+                    return (found, stats);
+                }
+                stats.exact_fallback = true;
+                tracing::debug!(want, "global graph returned too few allowed rows: task graphs");
+                (self.search_task_graphs(q, task_ids, k, &mut stats), stats)
+            }
+            Plan::TaskGraphs => (self.search_task_graphs(q, task_ids, k, &mut stats), stats),
         }
+    }
+
+    /// The global graph, post-filtered: its beam is widened by 1/fraction so it holds about `ef` allowed
+    /// rows. (hnsw_rs's own filtered walk has no early stop: it visits most of the graph.) `None` when it
+    /// came up short at `ef_max`.
+    fn search_global(
+        &self,
+        q: &[f32],
+        task_ids: &[u32],
+        allowed_rows: usize,
+        k: usize,
+        stats: &mut SearchStats,
+    ) -> Option<Vec<Scored>> {
+        let want = k.min(allowed_rows);
+        let fraction = allowed_rows as f64 / self.len() as f64;
         let mut mask = vec![false; self.tasks.len()];
         for &t in task_ids {
             mask[t as usize] = true;
         }
-        let row_task = &self.row_task;
-        let allowed = |id: &usize| mask[row_task[*id] as usize];
-        // Every row allowed: an unfiltered walk is the same search without the per-node test.
-        let filter: Option<&dyn hnsw_rs::prelude::FilterT> =
-            if allowed_rows == self.len() { None } else { Some(&allowed) };
         let mut ef = self.planner.ef.max(k);
         loop {
             stats.graph_tries += 1;
-            stats.ef = ef;
-            let rows = graph::search(&self.graph, q, k, ef, filter);
-            let mut found: Vec<Scored> = rows
-                .into_iter()
-                .filter(|&r| r < self.len() && allowed(&r))
-                .map(|r| Scored { row: r as u32, sim: dot(&vectors[r * self.dim..(r + 1) * self.dim], q) })
-                .collect();
+            let wide = ((ef as f64 / fraction).ceil() as usize).clamp(ef, self.planner.ef_max.max(ef));
+            stats.ef = wide;
+            let mut found = self.links.search(self.vectors.as_slice(), self.dim, q, wide);
+            found.retain(|s| mask[self.row_task[s.row as usize] as usize]);
+            found.truncate(k);
             if found.len() >= want {
-                found.sort_unstable_by(|a, b| b.cmp(a));
-                found.truncate(k);
-                return (found, stats);
+                return Some(found);
             }
-            if ef >= self.planner.ef_max {
-                stats.exact_fallback = true;
-                tracing::debug!(ef, found = found.len(), want, "graph returned too few allowed rows: exact scan");
-                return (scan_rows(vectors, self.dim, lists(), q, k), stats);
+            if wide >= self.planner.ef_max {
+                return None;
             }
-            ef = (ef * 2).min(self.planner.ef_max);
+            ef *= 2;
         }
+    }
+
+    /// Each allowed task's own graph (unfiltered walks), exact scans of the allowed tasks without one (or
+    /// whose graph came up short at `ef_max`), merged.
+    fn search_task_graphs(&self, q: &[f32], task_ids: &[u32], k: usize, stats: &mut SearchStats) -> Vec<Scored> {
+        let mut top = TopK::new(k);
+        let mut small: Vec<&[u32]> = Vec::new();
+        for &t in task_ids {
+            let rows = self.task_rows[t as usize].as_slice();
+            let Some(links) = self.task_links.get(t as usize).and_then(Option::as_ref) else {
+                small.push(rows);
+                continue;
+            };
+            let want = k.min(rows.len());
+            let mut ef = self.planner.ef.max(k);
+            loop {
+                stats.graph_tries += 1;
+                stats.ef = stats.ef.max(ef);
+                let mut found = links.search(self.vectors.as_slice(), self.dim, q, ef);
+                found.truncate(k);
+                if found.len() >= want {
+                    found.into_iter().for_each(|s| top.push(s));
+                    break;
+                }
+                if ef >= self.planner.ef_max {
+                    stats.exact_fallback = true;
+                    tracing::debug!(task = t, ef, found = found.len(), want, "task graph came up short: exact scan");
+                    small.push(rows);
+                    break;
+                }
+                ef = (ef * 2).min(self.planner.ef_max);
+            }
+        }
+        scan_rows(self.vectors.as_slice(), self.dim, small, q, k).into_iter().for_each(|s| top.push(s));
+        top.into_sorted()
     }
 }

@@ -16,6 +16,7 @@ mod error;
 pub mod exact;
 pub mod graph;
 mod index;
+pub mod links;
 pub mod planner;
 pub mod store;
 mod tasks;

@@ -1,6 +1,11 @@
-//! Query planning, as qdrant does it: a small allowed set is scanned exactly (cheaper than a graph walk
-//! and always exact); a large one goes through the HNSW graph with the task filter, widening `ef` until
-//! k allowed rows come back, and falling back to the exact scan if the graph still returns too few.
+//! Query planning, as qdrant does it, from the exact size of the allowed set (the per-task row lists):
+//! - a small allowed set is scanned exactly (cheaper than a graph walk, and exact);
+//! - a dense one (a large fraction of all rows) goes through the global graph, post-filtered;
+//! - anything between walks the allowed tasks' own graphs (each unfiltered, so a filter never starves the
+//!   walk) and scans the allowed tasks too small to have one, then merges.
+//!
+//! Graph walks widen `ef` until k allowed rows come back; one that still comes up short at `ef_max` falls
+//! back (global graph → task graphs; a task graph → an exact scan of that task).
 
 use serde::{Deserialize, Serialize};
 
@@ -9,8 +14,8 @@ use serde::{Deserialize, Serialize};
 pub struct PlannerConfig {
     /// Allowed sets of at most this many rows are scanned exactly.
     pub exact_max_rows: usize,
-    /// Larger sets go to the graph only when they are at least this fraction of the index: hnsw_rs's
-    /// filtered walk visits ~ef/fraction nodes at microseconds each, so below it the exact scan is faster.
+    /// Sets of at least this fraction of the index go to the global graph (its beam widened by
+    /// 1/fraction); smaller ones to the per-task graphs.
     pub graph_min_fraction: f64,
     /// First `ef` of a graph search (raised to k when k is larger).
     pub ef: usize,
@@ -31,8 +36,8 @@ impl Default for PlannerConfig {
 
 /// Measured crossover (docs/BENCHMARKS.md, Index): below it an exact scan beats a filtered graph search.
 pub const DEFAULT_EXACT_MAX_ROWS: usize = 8_000;
-/// Measured (docs/BENCHMARKS.md, Index): at 11% of 10k rows the filtered graph took 9–15 ms, the exact scan 0.05 ms.
-pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.3;
+/// Measured (docs/BENCHMARKS.md, Index): see the planner rows there.
+pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
 /// Starting `ef` of a graph search (raised until k allowed rows are found). 256, not the 128 that first
 /// reached 0.99: at 128 the unfiltered recall@10 on 5k–10k clustered vectors sat at 0.992–0.996, too close to
 /// the 0.99 goal (parallel inserts make each graph a little different).
@@ -42,8 +47,12 @@ pub const DEFAULT_EF: usize = 256;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Plan {
+    /// Exact scan of the allowed rows.
     Exact,
+    /// The global graph, post-filtered.
     Graph,
+    /// The allowed tasks' own graphs, plus exact scans of the allowed tasks without one.
+    TaskGraphs,
 }
 
 /// Forces a plan (benchmarks and tests); `None` lets the planner choose.
@@ -55,19 +64,25 @@ pub struct SearchStats {
     pub plan: Plan,
     /// Rows the task filter allows.
     pub allowed_rows: usize,
-    /// `ef` of the last graph search (0 for an exact scan).
+    /// Widest `ef` of the graph searches (0 for an exact scan).
     pub ef: usize,
-    /// Graph searches run.
+    /// Graph searches run (tries of the global graph, or one per task graph and `ef`).
     pub graph_tries: u32,
-    /// The graph returned fewer than k allowed rows at `ef_max`, so the rows were scanned exactly.
+    /// A graph returned fewer than k allowed rows at `ef_max` and its fallback answered (global graph →
+    /// task graphs; task graph → exact scan of that task).
     pub exact_fallback: bool,
 }
 
 /// The plan for an allowed set of `allowed_rows` of `total_rows` rows.
 pub fn choose(cfg: &PlannerConfig, allowed_rows: usize, total_rows: usize, force: ForcePlan) -> Plan {
-    let small = allowed_rows <= cfg.exact_max_rows;
-    let sparse = (allowed_rows as f64) < cfg.graph_min_fraction * total_rows as f64;
-    force.unwrap_or(if small || sparse { Plan::Exact } else { Plan::Graph })
+    let dense = allowed_rows as f64 >= cfg.graph_min_fraction * total_rows as f64;
+    force.unwrap_or(if allowed_rows <= cfg.exact_max_rows {
+        Plan::Exact
+    } else if dense {
+        Plan::Graph
+    } else {
+        Plan::TaskGraphs
+    })
 }
 
 #[cfg(test)]
@@ -81,8 +96,9 @@ mod tests {
         assert_eq!(choose(&cfg, 10, n, None), Plan::Exact);
         assert_eq!(choose(&cfg, cfg.exact_max_rows, cfg.exact_max_rows, None), Plan::Exact);
         assert_eq!(choose(&cfg, cfg.exact_max_rows + 1, cfg.exact_max_rows + 1, None), Plan::Graph);
-        assert_eq!(choose(&cfg, n / 10 + 1, n, None), Plan::Exact, "10% is sparse");
+        assert_eq!(choose(&cfg, n / 10 + 1, n, None), Plan::TaskGraphs, "10% is sparse");
         assert_eq!(choose(&cfg, n / 2, n, None), Plan::Graph);
+        assert_eq!(choose(&cfg, n, n, None), Plan::Graph);
         assert_eq!(choose(&cfg, 10, n, Some(Plan::Graph)), Plan::Graph);
     }
 }

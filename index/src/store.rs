@@ -6,7 +6,8 @@
 //! <memory>/index/gen-<n>/ids.txt      entry ids, one a line, row order
 //! <memory>/index/gen-<n>/task_rows.u32  per-task sorted row lists, concatenated in header task order
 //! <memory>/index/gen-<n>/task_text.f32  tasks × text_dim unit task-text embeddings
-//! <memory>/index/gen-<n>/graph.hnsw.{graph,data}  the hnsw_rs dump
+//! <memory>/index/gen-<n>/graph.hnsw.{graph,data}  the hnsw_rs dump of the global graph
+//! <memory>/index/gen-<n>/task-<t>.hnsw.{graph,data}  the dump of task t's own graph (large tasks only)
 //! ```
 //! A build writes a fresh generation folder, then the header naming it, then removes older generations: a
 //! crash leaves the previous index intact (or no header at all), never a half-written one.
@@ -17,12 +18,13 @@ use std::path::{Path, PathBuf};
 use raap_schemas::{ManifestFile, MemoryDir};
 use serde::{Deserialize, Serialize};
 
-use crate::graph::{self, GRAPH_FILES, GraphParams};
+use crate::graph::{self, GRAPH_BASENAME, GraphParams, files_of, task_basename};
 use crate::index::{Matrix, TaskInfo};
 use crate::planner::PlannerConfig;
 use crate::{Index, IndexError, Result};
 
-pub const FORMAT_VERSION: u32 = 1;
+/// 2: per-task graphs (`task_graphs`, `task-<t>.hnsw.*`) beside the global one.
+pub const FORMAT_VERSION: u32 = 2;
 pub const INDEX_DIR: &str = "index";
 pub const HEADER_FILE: &str = "header.json";
 const VECTORS: &str = "vectors.f32";
@@ -53,6 +55,8 @@ pub struct Header {
     pub parts: Vec<ManifestFile>,
     pub tasks: Vec<TaskInfo>,
     pub graph: GraphParams,
+    /// Tasks (indices into `tasks`) with their own graph, ascending.
+    pub task_graphs: Vec<usize>,
     /// Folder (under `index/`) holding the files.
     pub generation: String,
     pub files: BTreeMap<String, FileSum>,
@@ -71,6 +75,16 @@ fn stale(memory: &Path, reason: impl Into<String>) -> IndexError {
 pub fn read_header(memory_root: &Path) -> Result<Header> {
     let path = index_dir(memory_root).join(HEADER_FILE);
     let text = std::fs::read(&path).map_err(|e| stale(memory_root, format!("cannot read {}: {e}", path.display())))?;
+    // The version first: another version's header may not parse as this one.
+    #[derive(Deserialize)]
+    struct Version {
+        format_version: u32,
+    }
+    if let Ok(v) = serde_json::from_slice::<Version>(&text)
+        && v.format_version != FORMAT_VERSION
+    {
+        return Err(stale(memory_root, format!("format version {}, expected {FORMAT_VERSION}", v.format_version)));
+    }
     let h: Header = serde_json::from_slice(&text)
         .map_err(|e| stale(memory_root, format!("{} is not a valid header: {e}", path.display())))?;
     if h.format_version != FORMAT_VERSION {
@@ -200,11 +214,26 @@ impl Index {
         if task_text.len() != h.tasks.len() * h.text_dim {
             return Err(bad(TASK_TEXT));
         }
-        let graph = if h.count == 0 { graph::build(&[], h.dim, 0..0, h.graph) } else { graph::load(&gen_dir)? };
+        let graph =
+            if h.count == 0 { graph::build(&[], h.dim, &[], h.graph) } else { graph::load(&gen_dir, GRAPH_BASENAME)? };
         if graph.get_nb_point() != h.count {
             return Err(bad("the HNSW graph's point count"));
         }
-        Ok(Index {
+        let mut task_graphs: Vec<Option<graph::Graph>> = (0..h.tasks.len()).map(|_| None).collect();
+        for &t in &h.task_graphs {
+            let name = task_basename(t);
+            let slot = task_graphs.get_mut(t).ok_or_else(|| bad("task_graphs"))?;
+            let [g_file, d_file] = files_of(&name);
+            if !h.files.contains_key(&g_file) || !h.files.contains_key(&d_file) {
+                return Err(stale(root, format!("header lists no {g_file} / {d_file}")));
+            }
+            let g = graph::load(&gen_dir, &name)?;
+            if g.get_nb_point() != h.tasks[t].rows {
+                return Err(bad(&format!("the point count of {g_file}")));
+            }
+            *slot = Some(g);
+        }
+        let mut index = Index {
             model_id: h.model_id.clone(),
             dim: h.dim,
             text_model_id: h.text_model_id.clone(),
@@ -219,9 +248,14 @@ impl Index {
             row_task,
             task_rows,
             graph,
+            task_graphs,
+            links: crate::links::Links::empty(),
+            task_links: Vec::new(),
             params: h.graph,
             planner: PlannerConfig::default(),
-        })
+        };
+        index.refresh_links();
+        Ok(index)
     }
 
     /// Writes the index beside `memory` (a new generation, then the header), returning the header.
@@ -241,18 +275,27 @@ impl Index {
         write(TASK_ROWS, &flat)?;
         let text: Vec<u8> = self.task_text.iter().flat_map(|v| v.to_le_bytes()).collect();
         write(TASK_TEXT, &text)?;
-        let mut names = vec![VECTORS, IDS, TASK_ROWS, TASK_TEXT];
+        let mut names: Vec<String> = [VECTORS, IDS, TASK_ROWS, TASK_TEXT].map(String::from).into();
         if !self.is_empty() {
-            graph::dump(&self.graph, &gen_dir)?;
-            names.extend(GRAPH_FILES);
+            graph::dump(&self.graph, &gen_dir, GRAPH_BASENAME)?;
+            names.extend(files_of(GRAPH_BASENAME));
+        }
+        let mut task_graphs = Vec::new();
+        for (t, g) in self.task_graphs.iter().enumerate() {
+            if let Some(g) = g {
+                let name = task_basename(t);
+                graph::dump(g, &gen_dir, &name)?;
+                names.extend(files_of(&name));
+                task_graphs.push(t);
+            }
         }
         let mut files = BTreeMap::new();
         for name in names {
-            let path = gen_dir.join(name);
+            let path = gen_dir.join(&name);
             let f = std::fs::File::open(&path).map_err(IndexError::io(&path))?;
             f.sync_all().map_err(IndexError::io(&path))?;
             let map = map_file(&path)?;
-            files.insert(name.to_string(), sum_of(map.as_deref().unwrap_or(&[])));
+            files.insert(name, sum_of(map.as_deref().unwrap_or(&[])));
         }
         let h = Header {
             format_version: FORMAT_VERSION,
@@ -265,6 +308,7 @@ impl Index {
             parts: memory.manifest().files.clone(),
             tasks: self.tasks.clone(),
             graph: self.params,
+            task_graphs,
             generation: generation.clone(),
             files,
         };

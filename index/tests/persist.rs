@@ -5,7 +5,7 @@ mod common;
 use std::path::Path;
 
 use common::{add_part, clustered, entry};
-use raap_index::{BuildMode, BuildOptions, Index, build_index, index_dir, read_header};
+use raap_index::{BuildMode, BuildOptions, GraphParams, Index, Plan, build_index, index_dir, read_header};
 use raap_models::{BertTextEncoder, TextEncoder};
 
 const DIM: usize = 32;
@@ -34,10 +34,12 @@ fn build_open_grow_and_refuse() {
     let memory = add_part(root, &first);
     expect_refused(root, "header.json");
 
-    let opts = BuildOptions::default();
+    // Tasks of 100 rows get their own graphs, so those are written, checked and grown too.
+    let opts = BuildOptions { graph: GraphParams { task_graph_min_rows: 50, ..Default::default() }, full: false };
     let r = build_index(root, &text, &opts).unwrap();
     assert_eq!((r.mode, r.rows, r.tasks), (BuildMode::Full, 300, 3));
     let h = read_header(root).unwrap();
+    assert_eq!(h.task_graphs, vec![0, 1, 2]);
     assert_eq!((h.count, h.dim, h.model_id.as_str()), (300, DIM, "test-image-model"));
     assert_eq!(h.memory_manifest_sha256, memory.manifest_sha256());
     assert_eq!(h.text_model_id, Some(text.info().id));
@@ -60,15 +62,21 @@ fn build_open_grow_and_refuse() {
     let r = build_index(root, &text, &opts).unwrap();
     assert_eq!((r.mode, r.rows, r.added_rows), (BuildMode::Incremental, 360, 60));
     let index = Index::open(root).unwrap();
+    assert_eq!(index.task_graph_count(), 3);
     let newest = part(300, 60);
     for e in newest.iter().step_by(7) {
-        let hits = index.search(&e.embedding, &index.filter_all(), 1).unwrap();
-        assert_eq!(hits[0].entry_id, e.entry_id, "a grown entry is found through the graph");
+        let q = index.unit_query(&e.embedding).unwrap();
+        let task = [index.row_task_of(index.row_of(&e.entry_id).unwrap())];
+        for plan in [Plan::Graph, Plan::TaskGraphs] {
+            let (hits, stats) = index.search_rows(&q, &task, 1, Some(plan));
+            assert_eq!(hits[0].row, index.row_of(&e.entry_id).unwrap(), "a grown entry is found through {plan:?}");
+            assert!(!stats.exact_fallback, "{stats:?}");
+        }
     }
     assert!(!index_dir(root).join(before).exists(), "the old generation is removed");
 
     // A flipped byte in any file is refused.
-    for name in ["vectors.f32", "graph.hnsw.graph", "task_rows.u32"] {
+    for name in ["vectors.f32", "graph.hnsw.graph", "task_rows.u32", "task-00001.hnsw.graph", "task-00002.hnsw.data"] {
         let path = gen_file(root, name);
         let good = std::fs::read(&path).unwrap();
         let mut bad = good.clone();
@@ -80,9 +88,17 @@ fn build_open_grow_and_refuse() {
     }
     Index::open(root).unwrap();
 
-    // An index claiming another image model is refused.
+    // An index of another format version is refused.
     let header_path = index_dir(root).join("header.json");
     let good = std::fs::read_to_string(&header_path).unwrap();
+    let v = raap_index::store::FORMAT_VERSION;
+    let old = good.replace(&format!("\"format_version\": {v}"), "\"format_version\": 1");
+    assert_ne!(old, good);
+    std::fs::write(&header_path, old).unwrap();
+    expect_refused(root, &format!("format version 1, expected {v}"));
+    std::fs::write(&header_path, &good).unwrap();
+
+    // An index claiming another image model is refused.
     std::fs::write(&header_path, good.replace("\"test-image-model\"", "\"clip-vit-b32\"")).unwrap();
     expect_refused(root, "built for image model \"clip-vit-b32\"");
     std::fs::write(&header_path, &good).unwrap();

@@ -13,7 +13,10 @@ fn shared() -> &'static Mutex<(Index, Vec<Vec<f32>>)> {
 
 fn setup() -> (Index, Vec<Vec<f32>>) {
     let cfg = BenchConfig { queries: 100, ..Default::default() };
-    let index = Index::from_rows("bench", cfg.dim, synth(5_000, &cfg), GraphParams::default()).unwrap();
+    // Tasks of > 200 rows get their own graph (the default 8 000 would leave none at 5k rows).
+    let params = GraphParams { task_graph_min_rows: 200, ..Default::default() };
+    let index = Index::from_rows("bench", cfg.dim, synth(5_000, &cfg), params).unwrap();
+    assert!(index.task_graph_count() >= 3);
     // Queries: noisy copies of entries spread over the memory.
     let queries = (0..100u32)
         .map(|i| {
@@ -35,10 +38,11 @@ fn filtered_recall_and_count_at_several_selectivities() {
     for sel in [0.002, 0.01, 0.05, 0.2, 1.0] {
         let tasks = pick_tasks(index, sel * 5_000.0);
         let allowed: usize = tasks.iter().map(|&t| index.tasks()[t as usize].rows).sum();
-        // Exercise the graph path even for small sets: a low exact limit.
+        // Exercise the graph paths even for small sets: a low exact limit, and each plan forced.
         for (planner, force) in [
-            (PlannerConfig { exact_max_rows: 100, graph_min_fraction: 0.0, ..Default::default() }, None),
+            (PlannerConfig { exact_max_rows: 100, ..Default::default() }, None),
             (PlannerConfig::default(), Some(Plan::Graph)),
+            (PlannerConfig::default(), Some(Plan::TaskGraphs)),
         ] {
             index.planner = planner;
             let (mut hit, mut want) = (0, 0);
@@ -62,19 +66,28 @@ fn filtered_recall_and_count_at_several_selectivities() {
 fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
     let mut guard = shared().lock().unwrap();
     let (index, queries) = &mut *guard;
-    // Narrowest graph search on the smallest task. (hnsw_rs's filtered walk keeps going until it holds `ef`
-    // allowed rows, so the exact fallback is the backstop for unreachable graph parts, not the usual path.)
+    // Narrowest graph searches: the global graph post-filtered to the smallest task (~0.1% of the rows) holds
+    // too few of its rows at ef 10 and falls back to the task path, an exact scan for a task without a graph.
     index.planner = PlannerConfig { exact_max_rows: 0, graph_min_fraction: 0.0, ef: 10, ef_max: 10 };
     let smallest = (0..index.tasks().len() as u32).min_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
+    let largest = (0..index.tasks().len() as u32).max_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let rows = index.tasks()[smallest as usize].rows;
+    let mut fell_back = 0;
     for k in [1, 5, rows, rows + 5] {
         for q in queries.iter().take(20) {
             let q = index.unit_query(q).unwrap();
             let (got, stats) = index.search_rows(&q, &[smallest], k, None);
             assert_eq!(got.len(), k.min(rows), "k={k}: {stats:?}");
             assert_eq!(stats.plan, Plan::Graph);
+            fell_back += usize::from(stats.exact_fallback);
+            // Two tasks through their own graphs (the largest has one) at several k.
+            let pair = [smallest.min(largest), smallest.max(largest)];
+            let (got, stats) = index.search_rows(&q, &pair, k + 10, Some(Plan::TaskGraphs));
+            assert_eq!(got.len(), k + 10, "k={k}: {stats:?}");
+            assert!(got.windows(2).all(|w| w[0].sim >= w[1].sim));
         }
     }
+    assert!(fell_back > 0, "the post-filtered global graph never came up short");
     let all = index.filter_all();
     let (hits, _) = index.search_planned(&queries[0], &all, 25, None).unwrap();
     assert_eq!(hits.len(), 25);

@@ -6,9 +6,14 @@
 //! the highest cosine with it. Bilinear interpolation is linear in the tokens, so per pixel the dot product is
 //! the interpolated per-token dots and the squared norm the interpolated 4×4 Gram of the cell's corners: the
 //! search over every crop pixel costs O(1) per pixel instead of O(d).
+//!
+//! Mirroring: DINOv2's last-layer tokens carry absolute position, so between an image and its mirror the
+//! unmirrored place wins. When the reference also has the features of its horizontally mirrored crop
+//! ([`DenseFeatures::with_mirror`]), the mirrored contact's feature is searched too and the higher cosine
+//! peak is kept: the positional part then agrees with the query in whichever orientation it is.
 
-use image::GrayImage;
-use raap_models::ImageFeatures;
+use image::{GrayImage, RgbImage, imageops};
+use raap_models::{ImageEncoder, ImageFeatures};
 use raap_schemas::CropBox;
 
 use crate::{PredictorError, Result};
@@ -21,6 +26,8 @@ pub struct DenseFeatures {
     cols: usize,
     dim: usize,
     feats: ImageFeatures,
+    /// Features of the horizontally mirrored image (same size), when computed.
+    mirror: Option<Box<DenseFeatures>>,
 }
 
 /// Options of [`transfer_contact`].
@@ -30,11 +37,17 @@ pub struct TransferOptions<'a> {
     pub window_px: f32,
     /// Only query pixels where this crop-sized mask is non-zero are candidates.
     pub query_mask: Option<&'a GrayImage>,
+    /// Also search the mirrored reference's contact feature when the reference has mirror features.
+    pub mirror: bool,
+    /// Sub-pixel refinement: the cosine-weighted mean (softargmax) over this radius around the peak; 0 = off.
+    pub refine_px: f32,
+    /// Temperature of the softargmax (in cosine units).
+    pub refine_temperature: f32,
 }
 
 impl Default for TransferOptions<'_> {
     fn default() -> Self {
-        TransferOptions { window_px: 4.0, query_mask: None }
+        TransferOptions { window_px: 4.0, query_mask: None, mirror: true, refine_px: 0.0, refine_temperature: 0.02 }
     }
 }
 
@@ -43,6 +56,8 @@ impl Default for TransferOptions<'_> {
 pub struct Transfer {
     pub query_px: [f32; 2],
     pub cosine: f32,
+    /// The match came from the mirrored reference (the query shows the object mirrored).
+    pub mirrored: bool,
 }
 
 impl DenseFeatures {
@@ -59,7 +74,43 @@ impl DenseFeatures {
         for t in tokens.chunks_exact_mut(dim) {
             raap_models::similarity::l2_normalize(t);
         }
-        Ok(DenseFeatures { tokens, rows, cols, dim, feats: feats.clone() })
+        Ok(DenseFeatures { tokens, rows, cols, dim, feats: feats.clone(), mirror: None })
+    }
+
+    /// Dense features with those of the horizontally mirrored image (`mirrored`, encoded from the flipped image).
+    pub fn with_mirror(feats: &ImageFeatures, mirrored: &ImageFeatures) -> Result<Self> {
+        if feats.source_size != mirrored.source_size {
+            return Err(PredictorError::Input(format!(
+                "mirror features are of a {:?} image, the image is {:?}",
+                mirrored.source_size, feats.source_size
+            )));
+        }
+        let mut d = DenseFeatures::new(feats)?;
+        d.mirror = Some(Box::new(DenseFeatures::new(mirrored)?));
+        Ok(d)
+    }
+
+    /// Encodes `images` (with their mirrors in the same batches when `mirror`) into dense features.
+    pub fn encode(encoder: &dyn ImageEncoder, images: &[&RgbImage], mirror: bool) -> Result<Vec<Self>> {
+        if !mirror {
+            return encoder.encode(images)?.iter().map(DenseFeatures::new).collect();
+        }
+        let flipped: Vec<RgbImage> = images.iter().map(|i| imageops::flip_horizontal(*i)).collect();
+        let all: Vec<&RgbImage> = images.iter().copied().chain(flipped.iter()).collect();
+        let feats = encoder.encode(&all)?;
+        let (plain, mirrored) = feats.split_at(images.len());
+        plain.iter().zip(mirrored).map(|(f, m)| DenseFeatures::with_mirror(f, m)).collect()
+    }
+
+    /// Source pixels per patch token along x (the correspondence's native resolution).
+    pub fn source_px_per_patch(&self) -> f32 {
+        let [x0, _, x1, _] = self.feats.content_box;
+        self.feats.patch as f32 * self.feats.source_size[0] as f32 / (x1 - x0).max(1e-6)
+    }
+
+    /// The mirrored image's features (see [`DenseFeatures::with_mirror`]).
+    pub fn mirrored(&self) -> Result<&DenseFeatures> {
+        self.mirror.as_deref().ok_or_else(|| PredictorError::Input("no mirror features were computed".into()))
     }
 
     pub fn source_size(&self) -> [u32; 2] {
@@ -109,8 +160,13 @@ impl DenseFeatures {
 
     /// The source pixel (centre, continuous coordinates) whose feature has the highest cosine with `feat`.
     pub fn best_match(&self, feat: &[f32], mask: Option<&GrayImage>) -> Result<Transfer> {
-        if feat.len() != self.dim {
-            return Err(PredictorError::Input(format!("feature has {} values, tokens {}", feat.len(), self.dim)));
+        Ok(self.best_matches(&[feat], mask)?[0])
+    }
+
+    /// [`DenseFeatures::best_match`] for several features in one pass (the cells' Gram matrices are shared).
+    pub fn best_matches(&self, feats: &[&[f32]], mask: Option<&GrayImage>) -> Result<Vec<Transfer>> {
+        if let Some(f) = feats.iter().find(|f| f.len() != self.dim) {
+            return Err(PredictorError::Input(format!("feature has {} values, tokens {}", f.len(), self.dim)));
         }
         let [sw, sh] = self.feats.source_size;
         if let Some(m) = mask
@@ -118,10 +174,14 @@ impl DenseFeatures {
         {
             return Err(PredictorError::Input(format!("mask is {:?}, query crop is {sw}x{sh}", m.dimensions())));
         }
-        let dots: Vec<f32> = self.tokens.chunks_exact(self.dim).map(|t| dot(t, feat)).collect();
+        let n = self.rows * self.cols;
+        // dots[i * n + t]: feature i against token t.
+        let dots: Vec<f32> =
+            feats.iter().flat_map(|f| self.tokens.chunks_exact(self.dim).map(move |t| dot(t, f))).collect();
         // Per cell, the Gram matrix of its 4 corner tokens, computed lazily (most cells are visited).
-        let mut grams: Vec<Option<[[f32; 4]; 4]>> = vec![None; self.rows * self.cols];
-        let mut best = Transfer { query_px: [f32::NAN; 2], cosine: f32::NEG_INFINITY };
+        let mut grams: Vec<Option<[[f32; 4]; 4]>> = vec![None; n];
+        let none = Transfer { query_px: [f32::NAN; 2], cosine: f32::NEG_INFINITY, mirrored: false };
+        let mut best = vec![none; feats.len()];
         for py in 0..sh {
             for px in 0..sw {
                 if mask.is_some_and(|m| m.get_pixel(px, py)[0] == 0) {
@@ -141,18 +201,60 @@ impl DenseFeatures {
                     }
                     g
                 });
-                let d: f32 = (0..4).map(|i| w[i] * dots[idx[i]]).sum();
                 let n2: f32 = (0..4).map(|i| (0..4).map(|j| w[i] * w[j] * g[i][j]).sum::<f32>()).sum();
-                let cos = d / n2.max(1e-12).sqrt();
-                if cos > best.cosine {
-                    best = Transfer { query_px: [x, y], cosine: cos };
+                let inv = 1.0 / n2.max(1e-12).sqrt();
+                for (k, b) in best.iter_mut().enumerate() {
+                    let d: f32 = (0..4).map(|i| w[i] * dots[k * n + idx[i]]).sum();
+                    if d * inv > b.cosine {
+                        *b = Transfer { query_px: [x, y], cosine: d * inv, mirrored: false };
+                    }
                 }
             }
         }
-        if !best.cosine.is_finite() {
+        if !best[0].cosine.is_finite() {
             return Err(PredictorError::Input("the query mask selects no pixel".into()));
         }
         Ok(best)
+    }
+
+    /// How well `other`'s tokens find a match here: the mean over its tokens of the best cosine with ours.
+    /// Between an image and a mirrored view, the view in the same orientation agrees more (content and the
+    /// tokens' positional part both match), so comparing it for a reference and its mirror tells orientation.
+    pub fn agreement(&self, other: &DenseFeatures) -> Result<f32> {
+        if other.dim != self.dim {
+            return Err(PredictorError::Input(format!("token widths differ: {} vs {}", other.dim, self.dim)));
+        }
+        let dev = candle_core::Device::Cpu;
+        let a = candle_core::Tensor::from_slice(&self.tokens, (self.rows * self.cols, self.dim), &dev)?;
+        let b = candle_core::Tensor::from_slice(&other.tokens, (other.rows * other.cols, other.dim), &dev)?;
+        Ok(b.matmul(&a.t()?)?.max(1)?.mean_all()?.to_scalar::<f32>()?)
+    }
+
+    /// Cosine of `feat` with the interpolated feature at a source pixel point.
+    fn cosine_at(&self, feat: &[f32], x: f32, y: f32) -> f32 {
+        let s = self.sample(x, y);
+        dot(&s, feat) / dot(&s, &s).max(1e-12).sqrt()
+    }
+
+    /// The softargmax of the cosine over pixels within `refine_px` of the peak (and inside the mask).
+    fn soft_argmax(&self, feat: &[f32], peak: Transfer, opts: &TransferOptions<'_>) -> [f32; 2] {
+        let [sw, sh] = self.feats.source_size;
+        let r = opts.refine_px;
+        let [cx, cy] = peak.query_px;
+        let (mut sx, mut sy, mut sw_) = (0.0, 0.0, 0.0);
+        let (x0, x1) = ((cx - r).floor().max(0.0) as u32, ((cx + r).ceil() as u32).min(sw));
+        let (y0, y1) = ((cy - r).floor().max(0.0) as u32, ((cy + r).ceil() as u32).min(sh));
+        for py in y0..y1 {
+            for px in x0..x1 {
+                let (x, y) = (px as f32 + 0.5, py as f32 + 0.5);
+                if (x - cx).hypot(y - cy) > r || opts.query_mask.is_some_and(|m| m.get_pixel(px, py)[0] == 0) {
+                    continue;
+                }
+                let w = ((self.cosine_at(feat, x, y) - peak.cosine) / opts.refine_temperature).exp();
+                (sx, sy, sw_) = (sx + w * x, sy + w * y, sw_ + w);
+            }
+        }
+        if sw_ > 0.0 { [sx / sw_, sy / sw_] } else { peak.query_px }
     }
 
     fn token_at(&self, i: usize) -> &[f32] {
@@ -171,8 +273,23 @@ pub fn transfer_contact(
     ref_contact_px: [f32; 2],
     opts: &TransferOptions<'_>,
 ) -> Result<Transfer> {
-    let f = reference.window(ref_contact_px[0], ref_contact_px[1], opts.window_px);
-    query.best_match(&f, opts.query_mask)
+    let [x, y] = ref_contact_px;
+    let mirrored = match reference.mirror.as_deref().filter(|_| opts.mirror) {
+        Some(m) => {
+            let [plain, mirror] = [reference, m].map(|r| query.agreement(r));
+            mirror? > plain?
+        }
+        None => false,
+    };
+    let f = match (mirrored, reference.mirror.as_deref()) {
+        (true, Some(m)) => m.window(reference.feats.source_size[0] as f32 - x, y, opts.window_px),
+        _ => reference.window(x, y, opts.window_px),
+    };
+    let mut best = Transfer { mirrored, ..query.best_match(&f, opts.query_mask)? };
+    if opts.refine_px > 0.0 {
+        best.query_px = query.soft_argmax(&f, best, opts);
+    }
+    Ok(best)
 }
 
 /// Maps a point in crop-image pixels to full-frame pixels (the crop image may have been resized from its box).
@@ -227,6 +344,44 @@ mod tests {
         assert!(t.query_px[0] < 56.0, "{t:?}");
         let empty = GrayImage::new(112, 112);
         assert!(d.best_match(&d.sample(98.0, 42.0), Some(&empty)).is_err());
+    }
+
+    /// Tokens = content one-hot + a heavier position one-hot (as DINOv2's carry absolute position); with
+    /// `mirror` the content is that of the horizontally mirrored image, the position is not.
+    fn positional_feats(mirror: bool) -> ImageFeatures {
+        let mut f = onehot_feats();
+        let (n, dim) = (16, 32);
+        f.tokens = vec![0.0; n * dim];
+        f.token_dim = dim;
+        for r in 0..4 {
+            for c in 0..4 {
+                let content = r * 4 + if mirror { 3 - c } else { c };
+                f.tokens[(r * 4 + c) * dim + content] = 1.0;
+                f.tokens[(r * 4 + c) * dim + 16 + r * 4 + c] = 1.2;
+            }
+        }
+        f
+    }
+
+    #[test]
+    fn a_mirrored_query_is_matched_through_the_mirror() {
+        let reference = DenseFeatures::with_mirror(&positional_feats(false), &positional_feats(true)).unwrap();
+        // Within 3 px: a token is 28 source px wide here, the wrong side 28 px away.
+        let near = |t: Transfer, p: [f32; 2]| (t.query_px[0] - p[0]).hypot(t.query_px[1] - p[1]) <= 3.0;
+        // Token (1, 1) is at source (42, 42); in the mirrored query its content is at (112 − 42, 42).
+        let flipped = DenseFeatures::new(&positional_feats(true)).unwrap();
+        let t = transfer_contact(&flipped, &reference, [42.0, 42.0], &TransferOptions::default()).unwrap();
+        assert!(t.mirrored && near(t, [70.0, 42.0]), "{t:?}");
+        // Without the mirror search the positional part pulls it off the mirrored place (towards the unmirrored).
+        let off = TransferOptions { mirror: false, ..Default::default() };
+        let t = transfer_contact(&flipped, &reference, [42.0, 42.0], &off).unwrap();
+        assert!(!t.mirrored && t.query_px[0] < 60.0, "{t:?}");
+        // An unmirrored query stays unmirrored.
+        let same = DenseFeatures::new(&positional_feats(false)).unwrap();
+        let t = transfer_contact(&same, &reference, [42.0, 42.0], &TransferOptions::default()).unwrap();
+        assert!(!t.mirrored && near(t, [42.0, 42.0]), "{t:?}");
+        let small = ImageFeatures { source_size: [56, 56], ..positional_feats(true) };
+        assert!(DenseFeatures::with_mirror(&positional_feats(false), &small).is_err());
     }
 
     #[test]

@@ -139,15 +139,14 @@ pub fn ram_baseline(data: &TaskData, dense: &[DenseFeatures], train: &[usize], t
         .collect()
 }
 
-/// Full-resolution dense features of every entry's crop (for contact transfer and the RAM baseline).
-pub fn dense_features(entries: &[MemoryEntry], encoder: &dyn ImageEncoder) -> Result<Vec<DenseFeatures>> {
+/// Full-resolution dense features of every entry's crop (for contact transfer and the RAM baseline), with
+/// those of the mirrored crops when `mirror` (mirror-robust transfer, one more backbone pass per crop).
+pub fn dense_features(entries: &[MemoryEntry], encoder: &dyn ImageEncoder, mirror: bool) -> Result<Vec<DenseFeatures>> {
     let mut out = Vec::with_capacity(entries.len());
     for chunk in entries.chunks(8) {
         let imgs = chunk.iter().map(decode_crop).collect::<Result<Vec<_>>>()?;
         let refs: Vec<_> = imgs.iter().collect();
-        for f in encoder.encode(&refs)? {
-            out.push(DenseFeatures::new(&f)?);
-        }
+        out.extend(DenseFeatures::encode(encoder, &refs, mirror)?);
     }
     Ok(out)
 }

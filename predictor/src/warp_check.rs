@@ -15,6 +15,8 @@ pub enum Warp {
     Crop([f32; 4]),
     Scale(f32),
     FlipH,
+    /// Crop, then flip horizontally (the query is not an exact mirror of the reference).
+    CropFlip([f32; 4]),
     /// Crop, then scale.
     CropScale([f32; 4], f32),
 }
@@ -25,6 +27,7 @@ impl Warp {
             Warp::Crop(_) => "crop".into(),
             Warp::Scale(s) => format!("scale {s}"),
             Warp::FlipH => "flip".into(),
+            Warp::CropFlip(_) => "crop+flip".into(),
             Warp::CropScale(_, s) => format!("crop+scale {s}"),
         }
     }
@@ -55,6 +58,11 @@ impl Warp {
                 (out, Box::new(move |p: [f32; 2]| Some([p[0] * sx, p[1] * sy])))
             }
             Warp::FlipH => (imageops::flip_horizontal(img), Box::new(move |p: [f32; 2]| Some([w as f32 - p[0], p[1]]))),
+            Warp::CropFlip(f) => {
+                let (crop, map) = Warp::Crop(f).apply(img);
+                let cw = crop.width() as f32;
+                (imageops::flip_horizontal(&crop), Box::new(move |p: [f32; 2]| map(p).map(|q| [cw - q[0], q[1]])))
+            }
         }
     }
 }
@@ -67,6 +75,64 @@ pub struct WarpErrors {
     /// Query-image pixels per patch token along x (the correspondence's native resolution).
     pub query_px_per_patch: f32,
     pub errors_px: Vec<f32>,
+    /// How many of the points were matched through the mirrored reference.
+    pub mirrored: usize,
+    /// [`DenseFeatures::agreement`] of the query with the reference and with its mirror.
+    pub agreement: [f32; 2],
+}
+
+/// One photo under one warp, encoded once (the reference with its mirror) so transfer options can be compared.
+pub struct WarpCase {
+    photo: String,
+    warp: Warp,
+    size: [u32; 2],
+    reference: DenseFeatures,
+    query: DenseFeatures,
+    query_px_per_patch: f32,
+    map: Box<dyn Fn([f32; 2]) -> Option<[f32; 2]>>,
+}
+
+impl WarpCase {
+    /// Warps `img` and encodes it, the warped query and (for mirror-robust transfer) the mirrored reference.
+    pub fn new(encoder: &dyn ImageEncoder, name: &str, img: &RgbImage, warp: Warp) -> Result<Self> {
+        let (query_img, map) = warp.apply(img);
+        let mut d = DenseFeatures::encode(encoder, &[img, &query_img], true)?;
+        let query = d.pop().expect("two images");
+        let reference = d.pop().expect("two images");
+        Ok(WarpCase {
+            photo: name.into(),
+            warp,
+            size: [img.width(), img.height()],
+            query_px_per_patch: query.source_px_per_patch(),
+            reference,
+            query,
+            map,
+        })
+    }
+
+    /// Transfers a `grid`×`grid` lattice of reference points (10 %–90 % of the image) through the warp.
+    pub fn errors(&self, grid: usize, opts: &TransferOptions<'_>) -> Result<WarpErrors> {
+        let [w, h] = self.size;
+        let (mut errors_px, mut mirrored) = (Vec::new(), 0);
+        for i in 0..grid {
+            for j in 0..grid {
+                let f = |k: usize| 0.1 + 0.8 * k as f32 / (grid - 1).max(1) as f32;
+                let p = [f(j) * w as f32, f(i) * h as f32];
+                let Some(gt) = (self.map)(p) else { continue };
+                let t = transfer_contact(&self.query, &self.reference, p, opts)?;
+                mirrored += t.mirrored as usize;
+                errors_px.push((t.query_px[0] - gt[0]).hypot(t.query_px[1] - gt[1]));
+            }
+        }
+        Ok(WarpErrors {
+            photo: self.photo.clone(),
+            warp: self.warp.name(),
+            query_px_per_patch: self.query_px_per_patch,
+            errors_px,
+            mirrored,
+            agreement: [self.query.agreement(&self.reference)?, self.query.agreement(self.reference.mirrored()?)?],
+        })
+    }
 }
 
 /// Transfers a `grid`×`grid` lattice of reference points (10 %–90 % of the image) through `warp`.
@@ -76,27 +142,9 @@ pub fn check_photo(
     img: &RgbImage,
     warp: Warp,
     grid: usize,
+    opts: &TransferOptions<'_>,
 ) -> Result<WarpErrors> {
-    let (query, map) = warp.apply(img);
-    let feats = encoder.encode(&[img, &query])?;
-    let (rf, qf) = (DenseFeatures::new(&feats[0])?, DenseFeatures::new(&feats[1])?);
-    let (w, h) = img.dimensions();
-    let mut errors_px = Vec::new();
-    for i in 0..grid {
-        for j in 0..grid {
-            let f = |k: usize| 0.1 + 0.8 * k as f32 / (grid - 1).max(1) as f32;
-            let p = [f(j) * w as f32, f(i) * h as f32];
-            let Some(gt) = map(p) else { continue };
-            let t = transfer_contact(&qf, &rf, p, &TransferOptions::default())?;
-            errors_px.push((t.query_px[0] - gt[0]).hypot(t.query_px[1] - gt[1]));
-        }
-    }
-    Ok(WarpErrors {
-        photo: name.into(),
-        warp: warp.name(),
-        query_px_per_patch: query.width() as f32 / feats[1].grid[1] as f32,
-        errors_px,
-    })
+    WarpCase::new(encoder, name, img, warp)?.errors(grid, opts)
 }
 
 /// The `q`-quantile (0..1) of `v` (nearest rank).
@@ -111,5 +159,11 @@ pub fn quantile(v: &[f32], q: f32) -> f32 {
 
 /// The standard warps of the check.
 pub fn standard_warps() -> Vec<Warp> {
-    vec![Warp::Crop([0.15, 0.1, 0.85, 0.9]), Warp::Scale(0.6), Warp::FlipH, Warp::CropScale([0.1, 0.1, 0.8, 0.8], 1.4)]
+    vec![
+        Warp::Crop([0.15, 0.1, 0.85, 0.9]),
+        Warp::Scale(0.6),
+        Warp::FlipH,
+        Warp::CropScale([0.1, 0.1, 0.8, 0.8], 1.4),
+        Warp::CropFlip([0.05, 0.05, 0.8, 0.95]),
+    ]
 }

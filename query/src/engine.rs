@@ -50,6 +50,41 @@ pub enum QuerySegmenter {
     Isnet,
 }
 
+/// How the direction is predicted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+pub enum DirectionMethod {
+    /// The retrieval-augmented alignment model over the K references.
+    Raap,
+    /// RAM-style baseline: the top-1 reference's trajectory points transferred by dense correspondence,
+    /// then the oriented line through them (the reference's own direction if they collapse).
+    Ram,
+}
+
+/// RAM-style direction of the query from the top-1 reference `top`.
+fn ram_direction(
+    top: &MemoryEntry,
+    q_dense: &DenseFeatures,
+    t_dense: &DenseFeatures,
+    opts: &TransferOptions,
+    query_crop: &ObjectCrop,
+) -> Result<[f32; 2], QueryError> {
+    let [cw, ch] = t_dense.source_size();
+    let b = &top.crop_box;
+    let (sx, sy) = (cw as f32 / b.width() as f32, ch as f32 / b.height() as f32);
+    let pts = top
+        .trajectory_px
+        .iter()
+        .map(|p| {
+            let c = [(p[0] - b.x0 as f32) * sx, (p[1] - b.y0 as f32) * sy];
+            // Back to frame pixels before the fit, as memory directions are in frame pixels.
+            let size = [query_crop.crop.width(), query_crop.crop.height()];
+            transfer_contact(q_dense, t_dense, c, opts)
+                .map(|t| crop_px_to_frame(&query_crop.crop_box, size, t.query_px))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(raap_predictor::experiment::fit_direction(&pts).unwrap_or(top.direction))
+}
+
 /// Where to find what the engine loads.
 #[derive(Debug, Clone)]
 pub struct EngineOptions {
@@ -222,8 +257,13 @@ impl Engine {
         crop_from_mask(&q.image, &fg, seed, &CropParams::default()).map_err(|e| QueryError::Crop(e.to_string()))
     }
 
-    /// Answers one query.
+    /// Answers one query (RAAP's direction).
     pub fn query(&self, q: &Query) -> Result<(Answer, ObjectCrop), QueryError> {
+        self.query_with(q, DirectionMethod::Raap)
+    }
+
+    /// Answers one query with the chosen direction method (the contact is the same for both).
+    pub fn query_with(&self, q: &Query, method: DirectionMethod) -> Result<(Answer, ObjectCrop), QueryError> {
         let mut timings = BTreeMap::new();
         if q.k > self.max_k() {
             return Err(QueryError::TooManyRefs { k: q.k, max: self.max_k() });
@@ -257,13 +297,11 @@ impl Engine {
         let t = Instant::now();
         let top = self.entry(hits[0].row);
         let top_crop = decode_crop(top)?;
-        let tf = self.image.encode(&[&top_crop])?.remove(0);
-        let transfer = transfer_contact(
-            &DenseFeatures::new(&qf)?,
-            &DenseFeatures::new(&tf)?,
-            top.contact_crop_px,
-            &TransferOptions { query_mask: Some(&crop.mask), ..Default::default() },
-        )?;
+        // With its mirror image, so a mirrored instance (a door hinged on the other side) still corresponds.
+        let t_dense = DenseFeatures::encode(&self.image, &[&top_crop], true)?.remove(0);
+        let q_dense = DenseFeatures::new(&qf)?;
+        let transfer_opts = TransferOptions { query_mask: Some(&crop.mask), ..Default::default() };
+        let transfer = transfer_contact(&q_dense, &t_dense, top.contact_crop_px, &transfer_opts)?;
         let contact_px = crop_px_to_frame(&crop.crop_box, [crop.crop.width(), crop.crop.height()], transfer.query_px);
         timings.insert("contact_transfer", ms_since(t));
 
@@ -278,7 +316,10 @@ impl Engine {
             .zip(&refs_used)
             .map(|((tok, e), h)| RefInput { tokens: &tok.tokens, direction: e.direction, similarity: h.similarity })
             .collect();
-        let pred = self.model.predict(&pool_tokens(&qf, self.ckpt.token_pool).0, &inputs)?;
+        let mut pred = self.model.predict(&pool_tokens(&qf, self.ckpt.token_pool).0, &inputs)?;
+        if method == DirectionMethod::Ram {
+            pred.direction = ram_direction(top, &q_dense, &t_dense, &transfer_opts, &crop)?;
+        }
         timings.insert("predict_direction", ms_since(t));
 
         let references = hits

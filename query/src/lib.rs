@@ -10,7 +10,7 @@ pub mod request;
 pub mod serve;
 pub mod viz;
 
-pub use engine::{Answer, Engine, EngineOptions, QueryError, QuerySegmenter, ReferenceOut};
+pub use engine::{Answer, DirectionMethod, Engine, EngineOptions, QueryError, QuerySegmenter, ReferenceOut};
 pub use request::{Query, QueryFiles, Region, RequestError};
 
 /// Renders the overlay PNG of an answer (query with contact + arrow, reference crops with theirs).

@@ -39,6 +39,9 @@ enum Cmd {
         m: usize,
         #[arg(long, default_value_t = GraphParams::default().ef_construction)]
         ef_construction: usize,
+        /// Tasks above this many rows get their own graph (searched for filters to few tasks).
+        #[arg(long, default_value_t = GraphParams::default().task_graph_min_rows)]
+        task_graph_min_rows: usize,
     },
     /// Top-k entries of the tasks matching --task, by similarity to an image or to a stored entry.
     Search {
@@ -83,6 +86,25 @@ enum Cmd {
         /// Planner first ef.
         #[arg(long)]
         ef: Option<usize>,
+        /// Planner: allowed fraction from which the global graph is used.
+        #[arg(long)]
+        graph_min_fraction: Option<f64>,
+        /// Comma-separated selectivities (fractions of the rows allowed).
+        #[arg(long, value_delimiter = ',')]
+        selectivities: Option<Vec<f64>>,
+        #[arg(long, default_value_t = GraphParams::default().m)]
+        m: usize,
+        #[arg(long, default_value_t = GraphParams::default().ef_construction)]
+        ef_construction: usize,
+        /// Tasks above this many rows get their own graph.
+        #[arg(long, default_value_t = raap_index::graph::DEFAULT_TASK_GRAPH_MIN_ROWS)]
+        task_graph_min_rows: usize,
+        /// Per-dimension noise of the synthetic clusters.
+        #[arg(long)]
+        noise: Option<f32>,
+        /// Dimension of each cluster's noise subspace (384 = isotropic noise, the hardest case).
+        #[arg(long)]
+        intrinsic_dim: Option<usize>,
         /// Write the Markdown report here as well.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -93,10 +115,10 @@ fn main() -> ExitCode {
     run_main(|| {
         let cli = Cli::parse();
         match cli.cmd {
-            Cmd::Build { memory, full, m, ef_construction } => {
+            Cmd::Build { memory, full, m, ef_construction, task_graph_min_rows } => {
                 let cfg = ModelsConfig::load(cli.models.as_deref())?;
                 let text = BertTextEncoder::new(cfg.text)?;
-                let opts = BuildOptions { graph: GraphParams { m, ef_construction }, full };
+                let opts = BuildOptions { graph: GraphParams { m, ef_construction, task_graph_min_rows }, full };
                 let report = build_index(&memory, &text, &opts)?;
                 emit(cli.out, &report, |r| {
                     format!(
@@ -115,8 +137,35 @@ fn main() -> ExitCode {
                 search(cli.models.as_deref(), cli.out, &memory, &task, image, entry, k, threshold, groups)
             }
             Cmd::Info { memory } => info(cli.out, &memory),
-            Cmd::Bench { sizes, queries, efs, exact_max_rows, ef, report } => {
-                let mut cfg = BenchConfig { sizes, queries, efs, ..Default::default() };
+            Cmd::Bench {
+                sizes,
+                queries,
+                efs,
+                exact_max_rows,
+                ef,
+                graph_min_fraction,
+                selectivities,
+                m,
+                ef_construction,
+                task_graph_min_rows,
+                noise,
+                intrinsic_dim,
+                report,
+            } => {
+                let graph = GraphParams { m, ef_construction, task_graph_min_rows };
+                let mut cfg = BenchConfig { sizes, queries, efs, graph, ..Default::default() };
+                if let Some(x) = graph_min_fraction {
+                    cfg.planner.graph_min_fraction = x;
+                }
+                if let Some(x) = selectivities {
+                    cfg.selectivities = x;
+                }
+                if let Some(x) = noise {
+                    cfg.noise = x;
+                }
+                if let Some(x) = intrinsic_dim {
+                    cfg.intrinsic_dim = x;
+                }
                 if let Some(x) = exact_max_rows {
                     cfg.planner.exact_max_rows = x;
                 }
@@ -210,8 +259,17 @@ fn info(out: OutputArgs, memory: &Path) -> Result<()> {
     emit(out, &report, |r| {
         let h = &r.header;
         let mut s = format!(
-            "index format {} of {} rows, image model {:?} ({}-d), text model {:?}, HNSW M={} ef_construction={}\n",
-            h.format_version, h.count, h.model_id, h.dim, h.text_model_id, h.graph.m, h.graph.ef_construction
+            "index format {} of {} rows, image model {:?} ({}-d), text model {:?}, HNSW M={} ef_construction={}, \
+             {} task graphs (tasks of > {} rows)\n",
+            h.format_version,
+            h.count,
+            h.model_id,
+            h.dim,
+            h.text_model_id,
+            h.graph.m,
+            h.graph.ef_construction,
+            h.task_graphs.len(),
+            h.graph.task_graph_min_rows
         );
         s += &format!("{} tasks:\n", h.tasks.len());
         for t in &h.tasks {

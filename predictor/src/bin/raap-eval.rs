@@ -12,7 +12,8 @@ use raap_predictor::experiment::{TaskData, dense_features, evaluate, load_task, 
 use raap_predictor::run::{Protocol, train_model};
 use raap_predictor::tables::{self, ABLATIONS, Errors, RAM};
 use raap_predictor::train::{FitOptions, candidates};
-use raap_predictor::{ModelConfig, RefInput, TransferOptions, WeightMode, transfer_contact};
+use raap_predictor::warp_check::{WarpCase, quantile, standard_warps};
+use raap_predictor::{DenseFeatures, ModelConfig, RefInput, TransferOptions, WeightMode, transfer_contact};
 use raap_schemas::MemoryDir;
 
 #[derive(Debug, Parser)]
@@ -55,6 +56,28 @@ enum Cmd {
         /// Token pooling (4: 16×16 → 4×4; 2: → 8×8).
         #[arg(long, default_value_t = 4)]
         pool: usize,
+        /// Contact transfer (RAM baseline) without the mirrored-reference search.
+        #[arg(long)]
+        no_mirror: bool,
+    },
+    /// Contact transfer on photos under known warps (crop, scale, flip), with and without the mirror search.
+    Warps {
+        /// Folder of the photos (default: $RAAP_HOME/data/photos).
+        #[arg(long)]
+        photos: Option<PathBuf>,
+        #[arg(long, value_delimiter = ',', default_value = "chelsea.png,coffee.png,astronaut.png")]
+        names: Vec<String>,
+        /// Photos are resized to this width (an object crop's size).
+        #[arg(long, default_value_t = 224)]
+        width: u32,
+        #[arg(long, default_value_t = 6)]
+        grid: usize,
+        #[arg(long, default_value_t = 4.0)]
+        window_px: f32,
+        #[arg(long, default_value_t = 0.0)]
+        refine_px: f32,
+        #[arg(long, default_value_t = 0.02)]
+        refine_temperature: f32,
     },
     /// Time training one DROID-sized task (`--train` samples) and one query's inference.
     Bench {
@@ -97,7 +120,7 @@ fn main() -> ExitCode {
                     format!("wrote {rows} entries to {}", out.display())
                 })
             }
-            Cmd::Tables { memory, task, out_dir, splits, layers, epochs, d_model, pool } => {
+            Cmd::Tables { memory, task, out_dir, splits, layers, epochs, d_model, pool, no_mirror } => {
                 let memory = MemoryDir::open(&memory).context("open memory")?;
                 let tasks: Vec<String> = if task.is_empty() {
                     let mut keys: Vec<String> = memory.entries()?.into_iter().map(|e| e.task_key).collect();
@@ -112,7 +135,7 @@ fn main() -> ExitCode {
                 let pb = raap_cli::bar(runs as u64, "models");
                 for t in &tasks {
                     let data = load_task(&memory, t, &[], &encoder, pool, |_| {})?;
-                    let dense = dense_features(&data.entries, &encoder)?;
+                    let dense = dense_features(&data.entries, &encoder, !no_mirror)?;
                     for s in 0..splits as u64 {
                         let (train, test) = split(&data, 1000 + s);
                         errors.push(RAM, t, ram_baseline(&data, &dense, &train, &test)?);
@@ -144,6 +167,79 @@ fn main() -> ExitCode {
                 raap_predictor::plot::k_sweep_png(&tb.k_sweep).save(out_dir.join("k_sweep.png"))?;
                 raap_cli::emit(a.output, &tb, |_| md.clone())
             }
+            Cmd::Warps { photos, names, width, grid, window_px, refine_px, refine_temperature } => {
+                let dir = match photos {
+                    Some(d) => d,
+                    None => raap_models::home::raap_home()?.join("data/photos"),
+                };
+                let base = TransferOptions { window_px, refine_px, refine_temperature, ..Default::default() };
+                let variants = [("plain", TransferOptions { mirror: false, ..base.clone() }), ("mirror", base)];
+                let mut rows = Vec::new();
+                for name in &names {
+                    let img =
+                        image::open(dir.join(name)).with_context(|| format!("read {}", dir.join(name).display()))?;
+                    let img = img.to_rgb8();
+                    let h = (width * img.height() / img.width()).max(1);
+                    let img = image::imageops::resize(&img, width, h, image::imageops::FilterType::Triangle);
+                    for warp in standard_warps() {
+                        let case = WarpCase::new(&encoder, name, &img, warp)?;
+                        for (v, opts) in &variants {
+                            let t = Instant::now();
+                            let e = case.errors(grid, opts)?;
+                            let s = t.elapsed().as_secs_f64() / e.errors_px.len().max(1) as f64;
+                            tracing::debug!(photo = %e.photo, warp = %e.warp, agreement = ?e.agreement, "warp case");
+                            rows.push((v.to_string(), e, s));
+                        }
+                    }
+                }
+                let mut md = String::from(
+                    "| photo | warp | px / patch | plain median px | plain p90 px | mirror median px | mirror p90 px | mirrored |\n|---|---|---:|---:|---:|---:|---:|---:|\n",
+                );
+                for pair in rows.chunks(2) {
+                    let (p, m) = (&pair[0].1, &pair[1].1);
+                    md += &format!(
+                        "| {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} | {}/{} |\n",
+                        std::path::Path::new(&p.photo)
+                            .file_stem()
+                            .map_or(p.photo.clone(), |s| s.to_string_lossy().into_owned()),
+                        p.warp,
+                        p.query_px_per_patch,
+                        quantile(&p.errors_px, 0.5),
+                        quantile(&p.errors_px, 0.9),
+                        quantile(&m.errors_px, 0.5),
+                        quantile(&m.errors_px, 0.9),
+                        m.mirrored,
+                        m.errors_px.len()
+                    );
+                }
+                let mut summary = Vec::new();
+                for v in ["plain", "mirror"] {
+                    for flip in [false, true] {
+                        let sel = rows.iter().filter(|r| r.0 == v && r.1.warp.contains("flip") == flip);
+                        let (mut px, mut patches, mut secs) = (Vec::new(), Vec::new(), Vec::new());
+                        for (_, e, s) in sel {
+                            px.extend(&e.errors_px);
+                            patches.extend(e.errors_px.iter().map(|x| x / e.query_px_per_patch));
+                            secs.push(*s);
+                        }
+                        let what = if flip { "flip" } else { "non-flip" };
+                        md += &format!(
+                            "\n{v}, {what} ({} points): median {:.1} px / {:.2} patches, p90 {:.1} px / {:.2} patches; search {:.1} ms per point",
+                            px.len(),
+                            quantile(&px, 0.5),
+                            quantile(&patches, 0.5),
+                            quantile(&px, 0.9),
+                            quantile(&patches, 0.9),
+                            1e3 * mean(&secs.iter().map(|s| *s as f32).collect::<Vec<_>>())
+                        );
+                        summary.push(serde_json::json!({"variant": v, "flip": flip, "points": px.len(),
+                            "median_px": quantile(&px, 0.5), "p90_px": quantile(&px, 0.9),
+                            "median_patches": quantile(&patches, 0.5), "p90_patches": quantile(&patches, 0.9)}));
+                    }
+                }
+                let out = serde_json::json!({"summary": summary, "rows": rows.iter().map(|r| serde_json::json!({"variant": r.0, "errors": r.1})).collect::<Vec<_>>()});
+                raap_cli::emit(a.output, &out, |_| md.clone())
+            }
             Cmd::Bench { memory, task, train, layers, epochs, d_model, pool } => {
                 let memory = MemoryDir::open(&memory).context("open memory")?;
                 let data = load_task(&memory, &task, &[], &encoder, pool, |_| {})?;
@@ -173,21 +269,42 @@ fn main() -> ExitCode {
                     model.predict(&data.samples[q].tokens, &ri)?;
                 }
                 let t_model = t1.elapsed().as_secs_f64() / n as f64;
+                // Contact: the top-1 reference crop encoded alone, then with its mirror (mirror-robust transfer).
                 let top = &data.entries[refs[0].0];
-                let rf = encoder.encode(&[&raap_predictor::cache::decode_crop(top)?])?.remove(0);
-                let (qd, rd) = (raap_predictor::DenseFeatures::new(&qf)?, raap_predictor::DenseFeatures::new(&rf)?);
+                let top_img = raap_predictor::cache::decode_crop(top)?;
+                let qd = DenseFeatures::new(&qf)?;
                 let t2 = Instant::now();
+                let rd = DenseFeatures::encode(&encoder, &[&top_img], false)?.remove(0);
+                let t_ref = t2.elapsed().as_secs_f64();
+                let t3 = Instant::now();
+                let rdm = DenseFeatures::encode(&encoder, &[&top_img], true)?.remove(0);
+                let t_ref_mirror = t3.elapsed().as_secs_f64();
+                let t4 = Instant::now();
                 transfer_contact(&qd, &rd, top.contact_crop_px, &TransferOptions::default())?;
-                let t_transfer = t2.elapsed().as_secs_f64();
+                let t_transfer = t4.elapsed().as_secs_f64();
+                let t5 = Instant::now();
+                transfer_contact(&qd, &rdm, top.contact_crop_px, &TransferOptions::default())?;
+                let t_transfer_mirror = t5.elapsed().as_secs_f64();
                 let out = serde_json::json!({
                     "task": data.task_key, "train_samples": tr.len(), "episodes": report.episodes,
                     "epochs": report.epochs, "train_s": report.seconds, "layers": layers, "d_model": cfg.d_model,
-                    "backbone_s": t_backbone, "model_s": t_model, "contact_transfer_s": t_transfer,
+                    "backbone_s": t_backbone, "model_s": t_model, "reference_backbone_s": t_ref,
+                    "reference_backbone_with_mirror_s": t_ref_mirror, "contact_transfer_s": t_transfer,
+                    "contact_transfer_with_mirror_s": t_transfer_mirror,
                 });
                 raap_cli::emit(a.output, &out, |o| {
                     format!(
-                        "train {} samples ({} episodes/epoch), {} epochs, L={layers}: {:.1} s\nper query: backbone {:.3} s, model (K=3) {:.4} s, contact transfer {:.3} s",
-                        o["train_samples"], o["episodes"], o["epochs"], report.seconds, t_backbone, t_model, t_transfer
+                        "train {} samples ({} episodes/epoch), {} epochs, L={layers}: {:.1} s\nper query: backbone {:.3} s, model (K=3) {:.4} s; top-1 reference backbone {:.3} s ({:.3} s with its mirror), contact transfer {:.3} s ({:.3} s with the mirror)",
+                        o["train_samples"],
+                        o["episodes"],
+                        o["epochs"],
+                        report.seconds,
+                        t_backbone,
+                        t_model,
+                        t_ref,
+                        t_ref_mirror,
+                        t_transfer,
+                        t_transfer_mirror
                     )
                 })
             }

@@ -1,0 +1,534 @@
+//! Executing a grasp and a 3D direction in MuJoCo: plan (IK, collision queries), then approach, close,
+//! move along the direction, hold, release — the arm under position control throughout.
+//!
+//! The benchmark's robot–object contacts are off (`raap_sim::objects::mjcf::OBJECT_CONTACT`), so a grasp is
+//! decided geometrically and then held by a soft coupling:
+//! - **grasped** when, with the fingers closed, rays cast from both fingers' open positions towards the pinch
+//!   point hit the target part (the part is between the pads);
+//! - **held** by a spring–damper between the pinch point and the part's point that was under it at closing
+//!   (force only for drawers and doors, whose handles turn in the fingers; force and torque for a free object),
+//!   applied to both bodies through `xfrc_applied`, so the part moves only as its joint allows and the arm feels
+//!   the load; a force beyond `slip_n` (friction of the grip) means the grasp slipped and the coupling ends.
+//! - **motion** is admittance-like, as the real arm's Cartesian impedance control: each control period the hand
+//!   is commanded `lead_m` ahead of the held point along the direction (rate-limited), so a blocked motion
+//!   (a wrong direction, a drawer pushed shut) stalls instead of tearing the grasp.
+
+use crate::grasp::Grasp;
+use mujoco_rs::prelude::*;
+use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use raap_sim::ik::{Ik, Pose};
+use raap_sim::objects::Articulation;
+use raap_sim::{Renderer, RgbdFrame, Sim};
+use serde::Serialize;
+
+/// Timing, control and success settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ExecOptions {
+    /// Shortest reach (s); longer reaches keep every joint under `max_joint_speed_rad_s` on average (the
+    /// Menagerie servos saturate near 0.3–0.37 rad/s: force limit over damping).
+    pub reach_s: f64,
+    pub max_joint_speed_rad_s: f64,
+    pub approach_s: f64,
+    /// Longest wait for the servo to settle on the grasp pose before closing (s).
+    pub settle_s: f64,
+    pub close_s: f64,
+    pub motion_max_s: f64,
+    pub hold_s: f64,
+    pub release_s: f64,
+    /// Pre-grasp stand-off along the approach axis (m).
+    pub pregrasp_m: f64,
+    /// Progress of the held point along the direction after which the motion ends (m).
+    pub budget_m: f64,
+    /// How far ahead of the held point the hand is commanded (m); it grows by `lead_step_m` per control period
+    /// while the part moves slower than 1 cm/s, up to `lead_max_m` (more push for a heavy or stiff part, as an
+    /// impedance controller's integral term), and shrinks back when it moves.
+    pub lead_m: f64,
+    pub lead_step_m: f64,
+    pub lead_max_m: f64,
+    pub max_speed_m_s: f64,
+    pub stiffness_n_m: f64,
+    pub damping_n_s_m: f64,
+    pub torsion_nm_rad: f64,
+    pub torsion_damping_nms_rad: f64,
+    /// Coupling force (N) beyond which the grasp slips: friction μ ≈ 0.5 of the 2F-85's grip force.
+    pub slip_n: f64,
+    /// Allowed penetration of robot and scene geoms along the planned path (m): the sampler sees one view.
+    pub collision_margin_m: f64,
+    /// Frames recorded per second (0 = none).
+    pub fps: f64,
+    /// Success thresholds: drawer opened (m), door opened (rad), object lifted (m).
+    pub drawer_m: f64,
+    pub door_rad: f64,
+    pub lift_m: f64,
+}
+
+impl Default for ExecOptions {
+    fn default() -> Self {
+        ExecOptions {
+            reach_s: 1.2,
+            max_joint_speed_rad_s: 0.25,
+            approach_s: 0.6,
+            settle_s: 1.0,
+            close_s: 0.4,
+            motion_max_s: 6.0,
+            hold_s: 0.3,
+            release_s: 0.5,
+            pregrasp_m: 0.10,
+            budget_m: 0.25,
+            lead_m: 0.012,
+            lead_step_m: 0.0005,
+            lead_max_m: 0.04,
+            max_speed_m_s: 0.15,
+            // Explicit forces: stiffness and damping stay well inside the 2 ms step's stability limit for the
+            // lightest part seen at its handle (a mug's effective mass there is < 0.1 kg).
+            stiffness_n_m: 2000.0,
+            damping_n_s_m: 12.0,
+            torsion_nm_rad: 1.0,
+            torsion_damping_nms_rad: 0.004,
+            slip_n: 90.0,
+            collision_margin_m: 0.005,
+            fps: 15.0,
+            drawer_m: 0.10,
+            door_rad: 30f64.to_radians(),
+            lift_m: 0.10,
+        }
+    }
+}
+
+/// How a trial ended.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Outcome {
+    pub success: bool,
+    /// `success`, `no_grasp_plan`, `grasp_missed`, `slipped`, `not_far_enough`.
+    pub reason: String,
+    /// The part's motion: m for a drawer or a lift, rad for a door.
+    pub object_motion: f64,
+    pub threshold: f64,
+    pub unit: &'static str,
+    pub grasped: bool,
+    /// Distance of the pinch point from the planned grasp when the fingers closed (m): servo tracking.
+    pub pinch_error_m: f64,
+    pub held_at_end: bool,
+    /// Progress of the held point along the commanded direction (m).
+    pub progress_m: f64,
+    pub motion_s: f64,
+    pub ik_failures: usize,
+}
+
+/// A collision-checked joint plan to a grasp.
+#[derive(Debug, Clone)]
+pub struct GraspPlan {
+    pub grasp: Grasp,
+    pub rot: Rotation3<f64>,
+    pub q_start: [f64; 6],
+    pub q_pre: [f64; 6],
+    pub approach: Vec<[f64; 6]>,
+}
+
+fn lerp_q(a: &[f64; 6], b: &[f64; 6], s: f64) -> [f64; 6] {
+    std::array::from_fn(|i| a[i] + (b[i] - a[i]) * s)
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// The geoms the path check compares: the robot's colliding geoms, and the table's and the object's.
+struct CollisionSets {
+    robot: Vec<usize>,
+    scene: Vec<usize>,
+}
+
+fn collision_sets(sim: &Sim) -> CollisionSets {
+    let m = &sim.model;
+    let root = m.name_to_id(MjtObjBase::mjOBJ_BODY, "base").map(|b| m.body_rootid()[b]);
+    let prefix = &sim.spec.object.geom_prefix;
+    let mut sets = CollisionSets { robot: Vec::new(), scene: Vec::new() };
+    for g in 0..m.ffi().ngeom as usize {
+        let body = m.geom_bodyid()[g] as usize;
+        let name = m.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("");
+        let colliding = m.geom_contype()[g] != 0 || m.geom_conaffinity()[g] != 0;
+        if root.is_some_and(|r| body != 0 && m.body_rootid()[body] == r) {
+            if colliding {
+                sets.robot.push(g);
+            }
+        } else if name.starts_with(prefix.as_str()) || name == "table" {
+            sets.scene.push(g);
+        }
+    }
+    sets
+}
+
+/// Signed distances (m, capped at 5 cm) between every robot and scene geom at arm configuration `q`, gripper open.
+fn distances(check: &mut MjData<std::sync::Arc<MjModel>>, sim: &Sim, sets: &CollisionSets, q: &[f64; 6]) -> Vec<f64> {
+    for (i, &qi) in q.iter().enumerate() {
+        check.qpos_mut()[sim.idx.qpos[i]] = qi;
+    }
+    check.kinematics();
+    let mut out = Vec::with_capacity(sets.robot.len() * sets.scene.len());
+    for &r in &sets.robot {
+        for &s in &sets.scene {
+            out.push(check.geom_distance(r, s, 0.05, None));
+        }
+    }
+    out
+}
+
+/// Plans the reach and approach to `grasp` from `q_start`: IK for both finger orientations (the gripper is
+/// symmetric), joint paths sampled and checked against the table and the object; the cheaper plan wins.
+pub fn plan_grasp(sim: &Sim, q_start: [f64; 6], grasp: &Grasp, o: &ExecOptions) -> Option<GraspPlan> {
+    let mut ik = Ik::new(sim.model.clone()).ok()?;
+    let sets = collision_sets(sim);
+    let mut check = MjData::new(sim.model.clone());
+    check.qpos_mut().copy_from_slice(sim.data.qpos());
+    let a = Vector3::from(grasp.approach);
+    let pinch = Vector3::from(grasp.pinch_m);
+    let baseline = distances(&mut check, sim, &sets, &q_start);
+    let mut best: Option<(f64, GraspPlan)> = None;
+    for sign in [1.0, -1.0] {
+        let mut g = *grasp;
+        g.closing = (Vector3::from(grasp.closing) * sign).into();
+        let rot = g.rotation();
+        let Ok(q_pre) = ik.solve(&q_start, &Pose { pos: pinch - a * o.pregrasp_m, rot }, "pre-grasp") else { continue };
+        let mut path = vec![q_pre];
+        let mut ok = true;
+        for k in 1..=5 {
+            let p = Pose { pos: pinch - a * (o.pregrasp_m * (1.0 - k as f64 / 5.0)), rot };
+            match ik.solve(path.last().expect("non-empty"), &p, "approach") {
+                Ok(q) => path.push(q),
+                Err(_) => {
+                    ok = false;
+                    break;
+                }
+            }
+        }
+        if !ok {
+            continue;
+        }
+        let reach: Vec<[f64; 6]> = (0..=10).map(|k| lerp_q(&q_start, &q_pre, k as f64 / 10.0)).collect();
+        // Pairs already touching at the start (the base on the table) are not the path's doing.
+        let clear = reach.iter().chain(path.iter()).all(|q| {
+            distances(&mut check, sim, &sets, q)
+                .iter()
+                .zip(&baseline)
+                .all(|(d, d0)| *d0 < -o.collision_margin_m || *d >= -o.collision_margin_m)
+        });
+        if !clear {
+            continue;
+        }
+        let cost: f64 = q_start.iter().zip(&q_pre).map(|(x, y)| (x - y).abs()).sum();
+        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+            best = Some((cost, GraspPlan { grasp: g, rot, q_start, q_pre, approach: path }));
+        }
+    }
+    best.map(|(_, p)| p)
+}
+
+/// Whether the target part lies between the closed fingers: rays from both open finger positions towards the
+/// pinch point hit it, at one of three depths along the approach.
+fn part_between_fingers(sim: &mut Sim, part_body: usize, grasp: &Grasp, rot: &Rotation3<f64>) -> bool {
+    let pinch = sim.pinch().pos;
+    let c = rot * Vector3::y();
+    let a = rot * Vector3::z();
+    let half = 0.0425;
+    // Only group 0: the object; the robot's geoms are in groups 2 and 3.
+    let groups = [1u8, 0, 0, 0, 0, 0];
+    let _ = grasp;
+    [-0.008, 0.0, 0.008].iter().any(|&dz| {
+        [1.0, -1.0].iter().all(|&s| {
+            let from = pinch + a * dz + c * (s * half);
+            let dir = -c * s;
+            let (g, d) = sim.data.ray(&from.into(), &dir.into(), Some(&groups), true, None, None);
+            g.is_some_and(|g| sim.model.geom_bodyid()[g] as usize == part_body && d <= half + 1e-3)
+        })
+    })
+}
+
+/// The spring–damper between the hand and the held part.
+struct Coupling {
+    part: usize,
+    hand: usize,
+    /// The held point in the part's body frame.
+    local_m: Vector3<f64>,
+    /// Part orientation relative to the hand at closing (free objects only).
+    hand_from_part: Option<UnitQuaternion<f64>>,
+    prev_stretch: Vector3<f64>,
+    prev_twist: Vector3<f64>,
+}
+
+fn body_pose(data: &MjData<std::sync::Arc<MjModel>>, b: usize) -> (Vector3<f64>, UnitQuaternion<f64>) {
+    let q = data.xquat()[b];
+    (Vector3::from(data.xpos()[b]), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])))
+}
+
+impl Coupling {
+    fn held_point(&self, sim: &Sim) -> Vector3<f64> {
+        let (p, r) = body_pose(&sim.data, self.part);
+        p + r * self.local_m
+    }
+
+    /// Applies the coupling wrench; returns the spring's force (N) — the sustained load the grip's friction must
+    /// carry (the damping term is left out: it spikes on contact chatter without loading the grip).
+    fn apply(&mut self, sim: &mut Sim, o: &ExecOptions, dt: f64) -> f64 {
+        let pinch = sim.pinch();
+        let w = self.held_point(sim);
+        let s = pinch.pos - w;
+        let f = s * o.stiffness_n_m + (s - self.prev_stretch) / dt * o.damping_n_s_m;
+        tracing::trace!(stretch_m = s.norm(), force_n = f.norm(), "coupling");
+        self.prev_stretch = s;
+        let com_part = Vector3::from(sim.data.xipos()[self.part]);
+        let com_hand = Vector3::from(sim.data.xipos()[self.hand]);
+        let mut tau_part = (w - com_part).cross(&f);
+        let mut tau_hand = (pinch.pos - com_hand).cross(&(-f));
+        if let Some(rel) = self.hand_from_part {
+            let (_, r_part) = body_pose(&sim.data, self.part);
+            let want = UnitQuaternion::from_rotation_matrix(&pinch.rot) * rel;
+            let e = (want * r_part.inverse()).scaled_axis();
+            let tau = e * o.torsion_nm_rad + (e - self.prev_twist) / dt * o.torsion_damping_nms_rad;
+            self.prev_twist = e;
+            tracing::trace!(twist_rad = e.norm(), "coupling torsion");
+            tau_part += tau;
+            tau_hand -= tau;
+        }
+        let x = sim.data.xfrc_applied_mut();
+        x[self.part] = [f.x, f.y, f.z, tau_part.x, tau_part.y, tau_part.z];
+        x[self.hand] = [-f.x, -f.y, -f.z, tau_hand.x, tau_hand.y, tau_hand.z];
+        s.norm() * o.stiffness_n_m
+    }
+
+    fn release(&self, sim: &mut Sim) {
+        let x = sim.data.xfrc_applied_mut();
+        x[self.part] = [0.0; 6];
+        x[self.hand] = [0.0; 6];
+    }
+}
+
+/// The part's joint: its qpos address and how its motion is measured.
+fn object_motion(sim: &Sim, z0: f64) -> f64 {
+    let m = &sim.model;
+    let (name, free) = match &sim.spec.object.articulation {
+        Articulation::Slide { joint, .. } | Articulation::Hinge { joint, .. } => (joint, false),
+        Articulation::Free { joint, .. } => (joint, true),
+    };
+    let Some(j) = m.name_to_id(MjtObjBase::mjOBJ_JOINT, name) else { return 0.0 };
+    let adr = m.jnt_qposadr()[j] as usize;
+    if free { sim.data.qpos()[adr + 2] - z0 } else { sim.data.qpos()[adr] }
+}
+
+/// Records frames at a fixed rate.
+pub struct Recorder<'a> {
+    pub renderer: Option<&'a mut Renderer>,
+    pub frames: Vec<RgbdFrame>,
+    next_t: f64,
+}
+
+impl<'a> Recorder<'a> {
+    pub fn new(renderer: Option<&'a mut Renderer>) -> Self {
+        Recorder { renderer, frames: Vec::new(), next_t: 0.0 }
+    }
+
+    fn tick(&mut self, sim: &mut Sim, t: f64, fps: f64) -> crate::error::Result<()> {
+        let Some(r) = self.renderer.as_deref_mut() else { return Ok(()) };
+        if fps <= 0.0 || t + 1e-9 < self.next_t {
+            return Ok(());
+        }
+        self.frames.push(r.render(&mut sim.data)?);
+        self.next_t += 1.0 / fps;
+        Ok(())
+    }
+}
+
+/// One physics step under position control, recording a frame when one is due.
+fn advance(
+    sim: &mut Sim,
+    q: &[f64; 6],
+    grip: f64,
+    t: &mut f64,
+    dt: f64,
+    rec: &mut Recorder,
+    fps: f64,
+) -> crate::error::Result<()> {
+    sim.command(q, grip);
+    sim.data.step();
+    // Positions after the step (mj_step leaves them from before its integration), so the coupling and
+    // the recorded frames see the same state whether or not frames are recorded.
+    sim.data.forward();
+    *t += dt;
+    rec.tick(sim, *t, fps)
+}
+
+/// Runs a planned grasp and the motion along `direction` (unit, world), from the arm at `plan.q_start`.
+pub fn execute(
+    sim: &mut Sim,
+    plan: &GraspPlan,
+    direction: Vector3<f64>,
+    o: &ExecOptions,
+    rec: &mut Recorder,
+) -> crate::error::Result<Outcome> {
+    let dt = sim.model.opt().timestep;
+    let d = direction.normalize();
+    let part_name = sim.spec.object.moving_body.clone();
+    let part = sim
+        .model
+        .name_to_id(MjtObjBase::mjOBJ_BODY, &part_name)
+        .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: part_name.clone() })?;
+    let hand = sim.model.site_bodyid()[sim.idx.pinch_site] as usize;
+    let free = matches!(sim.spec.object.articulation, Articulation::Free { .. });
+    let (threshold, unit) = match sim.spec.object.articulation {
+        Articulation::Slide { .. } => (o.drawer_m, "m"),
+        Articulation::Hinge { .. } => (o.door_rad, "rad"),
+        Articulation::Free { .. } => (o.lift_m, "m"),
+    };
+    let z0 = if free { object_motion(sim, 0.0) } else { 0.0 };
+    let grip_closed = (255.0 * (1.0 - (plan.grasp.width_m - 0.004) / 0.085)).clamp(0.0, 255.0);
+    let mut t = 0.0;
+    let step = |sim: &mut Sim, q: &[f64; 6], grip: f64, t: &mut f64, rec: &mut Recorder| -> crate::error::Result<()> {
+        advance(sim, q, grip, t, dt, rec, o.fps)
+    };
+    rec.tick(sim, 0.0, o.fps)?;
+    // Reach, approach, close.
+    let max_dq = plan.q_start.iter().zip(&plan.q_pre).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    let reach_s = o.reach_s.max(max_dq / o.max_joint_speed_rad_s);
+    let n = (reach_s / dt).round() as usize;
+    for k in 0..n {
+        step(sim, &lerp_q(&plan.q_start, &plan.q_pre, smoothstep(k as f64 / n as f64)), 0.0, &mut t, rec)?;
+    }
+    let n = (o.approach_s / dt).round() as usize;
+    let m = plan.approach.len() - 1;
+    for k in 0..n {
+        let x = smoothstep(k as f64 / n as f64) * m as f64;
+        let i = (x.floor() as usize).min(m - 1);
+        step(sim, &lerp_q(&plan.approach[i], &plan.approach[i + 1], x - i as f64), 0.0, &mut t, rec)?;
+    }
+    let q_grasp = *plan.approach.last().expect("non-empty");
+    // Let the servo catch up with the grasp pose before the fingers close.
+    let want = Vector3::from(plan.grasp.pinch_m);
+    let t_settle = t;
+    while t - t_settle < o.settle_s {
+        sim.data.forward();
+        if (sim.pinch().pos - want).norm() < 0.002 {
+            break;
+        }
+        step(sim, &q_grasp, 0.0, &mut t, rec)?;
+    }
+    let n = (o.close_s / dt).round() as usize;
+    for k in 0..n {
+        step(sim, &q_grasp, grip_closed * smoothstep(k as f64 / n as f64 * 1.5), &mut t, rec)?;
+    }
+    sim.data.forward();
+    let pinch_error_m = (sim.pinch().pos - Vector3::from(plan.grasp.pinch_m)).norm();
+    let grasped = part_between_fingers(sim, part, &plan.grasp, &plan.rot);
+    let mut coupling = grasped.then(|| {
+        let (p, r) = body_pose(&sim.data, part);
+        let pinch = sim.pinch();
+        Coupling {
+            part,
+            hand,
+            local_m: r.inverse() * (pinch.pos - p),
+            hand_from_part: free.then(|| UnitQuaternion::from_rotation_matrix(&pinch.rot).inverse() * r),
+            prev_stretch: Vector3::zeros(),
+            prev_twist: Vector3::zeros(),
+        }
+    });
+    // Motion along the direction.
+    let mut ik = Ik::new(sim.model.clone())?;
+    let start = coupling.as_ref().map_or(sim.pinch().pos, |c| c.held_point(sim));
+    let mut target = sim.pinch().pos;
+    let mut q_cmd = q_grasp;
+    let (mut ik_failures, mut slipped) = (0usize, false);
+    let control_every = ((0.01 / dt).round() as usize).max(1);
+    let t_motion0 = t;
+    let mut progress = 0.0;
+    let mut last_progress = (t, 0.0);
+    let (mut lead, mut last_control_progress) = (o.lead_m, 0.0);
+    let mut k = 0usize;
+    while t - t_motion0 < o.motion_max_s {
+        let held = coupling.as_ref().map_or(sim.pinch().pos, |c| c.held_point(sim));
+        progress = (held - start).dot(&d);
+        if progress >= o.budget_m {
+            break;
+        }
+        if t - last_progress.0 >= 1.5 {
+            if progress - last_progress.1 < 0.002 {
+                break; // stalled: blocked by a joint limit, or out of reach
+            }
+            last_progress = (t, progress);
+        }
+        if k.is_multiple_of(control_every) {
+            let slow = progress - last_control_progress < 0.01 * dt * control_every as f64;
+            lead = if slow { (lead + o.lead_step_m).min(o.lead_max_m) } else { (lead - o.lead_step_m).max(o.lead_m) };
+            last_control_progress = progress;
+            let want = held + d * lead;
+            let delta = want - target;
+            let max_step = o.max_speed_m_s * dt * control_every as f64;
+            target += if delta.norm() > max_step { delta * (max_step / delta.norm()) } else { delta };
+            match ik.solve(&q_cmd, &Pose { pos: target, rot: plan.rot }, "motion") {
+                Ok(q) => q_cmd = q,
+                Err(_) => ik_failures += 1,
+            }
+        }
+        k += 1;
+        if let Some(c) = coupling.as_mut()
+            && c.apply(sim, o, dt) > o.slip_n
+        {
+            c.release(sim);
+            coupling = None;
+            slipped = true;
+        }
+        step(sim, &q_cmd, grip_closed, &mut t, rec)?;
+    }
+    let motion_s = t - t_motion0;
+    let q_now = sim.arm_q();
+    tracing::debug!(?q_cmd, ?q_now, lead, progress, "motion ended");
+    let n = (o.hold_s / dt).round() as usize;
+    for _ in 0..n {
+        if let Some(c) = coupling.as_mut()
+            && c.apply(sim, o, dt) > o.slip_n
+        {
+            c.release(sim);
+            coupling = None;
+            slipped = true;
+        }
+        step(sim, &q_cmd, grip_closed, &mut t, rec)?;
+    }
+    sim.data.forward();
+    let motion = object_motion(sim, z0);
+    let held_at_end = coupling.is_some();
+    // Release and back off along the approach axis.
+    if let Some(c) = coupling.take() {
+        c.release(sim);
+    }
+    let a = plan.rot * Vector3::z();
+    let back = Pose { pos: sim.pinch().pos - a * 0.06, rot: plan.rot };
+    let q_back = ik.solve(&q_cmd, &back, "retreat").unwrap_or(q_cmd);
+    let n = (o.release_s / dt).round() as usize;
+    for k in 0..n {
+        let s = smoothstep(k as f64 / n as f64 * 2.0 - 0.5);
+        step(sim, &lerp_q(&q_cmd, &q_back, s), 0.0, &mut t, rec)?;
+    }
+    let lifted_ok = !free || held_at_end;
+    let success = grasped && motion >= threshold && lifted_ok;
+    let reason = if success {
+        "success"
+    } else if !grasped {
+        "grasp_missed"
+    } else if slipped {
+        "slipped"
+    } else {
+        "not_far_enough"
+    };
+    Ok(Outcome {
+        success,
+        reason: reason.into(),
+        object_motion: motion,
+        threshold,
+        unit,
+        grasped,
+        pinch_error_m,
+        held_at_end,
+        progress_m: progress,
+        motion_s,
+        ik_failures,
+    })
+}
