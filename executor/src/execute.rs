@@ -175,66 +175,84 @@ fn distances(check: &mut MjData<std::sync::Arc<MjModel>>, sim: &Sim, sets: &Coll
     out
 }
 
-/// Plans the reach and approach to `grasp` from `q_start`: IK for both finger orientations (the gripper is
-/// symmetric), joint paths sampled and checked against the table and the object; the cheaper plan wins.
-pub fn plan_grasp(sim: &Sim, q_start: [f64; 6], grasp: &Grasp, o: &ExecOptions) -> Option<GraspPlan> {
-    let mut ik = Ik::new(sim.model.clone()).ok()?;
-    let sets = collision_sets(sim);
-    let mut check = MjData::new(sim.model.clone());
-    check.qpos_mut().copy_from_slice(sim.data.qpos());
-    let a = Vector3::from(grasp.approach);
-    let pinch = Vector3::from(grasp.pinch_m);
-    let baseline = distances(&mut check, sim, &sets, &q_start);
-    let mut best: Option<(f64, GraspPlan)> = None;
-    for sign in [1.0, -1.0] {
-        let mut g = *grasp;
-        g.closing = (Vector3::from(grasp.closing) * sign).into();
-        let rot = g.rotation();
-        let Ok(q_pre) = ik.solve(&q_start, &Pose { pos: pinch - a * o.pregrasp_m, rot }, "pre-grasp") else { continue };
-        let mut path = vec![q_pre];
-        let mut ok = true;
-        for k in 1..=5 {
-            let p = Pose { pos: pinch - a * (o.pregrasp_m * (1.0 - k as f64 / 5.0)), rot };
-            match ik.solve(path.last().expect("non-empty"), &p, "approach") {
-                Ok(q) => path.push(q),
-                Err(_) => {
-                    ok = false;
-                    break;
+/// Plans reaches from one start configuration to many candidate grasps; the IK solver, the collision sets
+/// and the start's distances are made once.
+pub struct Planner {
+    ik: Ik,
+    sets: CollisionSets,
+    check: MjData<std::sync::Arc<MjModel>>,
+    q_start: [f64; 6],
+    /// Robot–scene distances at the start: pairs already touching (the base on the table) are not the path's doing.
+    baseline: Vec<f64>,
+}
+
+impl Planner {
+    pub fn new(sim: &Sim, q_start: [f64; 6]) -> crate::error::Result<Self> {
+        let ik = Ik::new(sim.model.clone())?;
+        let sets = collision_sets(sim);
+        let mut check = MjData::new(sim.model.clone());
+        check.qpos_mut().copy_from_slice(sim.data.qpos());
+        let baseline = distances(&mut check, sim, &sets, &q_start);
+        Ok(Planner { ik, sets, check, q_start, baseline })
+    }
+
+    /// The reach and approach to `grasp`: IK for both finger orientations (the gripper is symmetric), joint
+    /// paths sampled and checked against the table and the object; the cheaper plan wins.
+    pub fn plan(&mut self, sim: &Sim, grasp: &Grasp, o: &ExecOptions) -> Option<GraspPlan> {
+        let q_start = self.q_start;
+        let a = Vector3::from(grasp.approach);
+        let pinch = Vector3::from(grasp.pinch_m);
+        let mut best: Option<(f64, GraspPlan)> = None;
+        for sign in [1.0, -1.0] {
+            let mut g = *grasp;
+            g.closing = (Vector3::from(grasp.closing) * sign).into();
+            let rot = g.rotation();
+            let Ok(q_pre) = self.ik.solve(&q_start, &Pose { pos: pinch - a * o.pregrasp_m, rot }, "pre-grasp") else {
+                continue;
+            };
+            let mut path = vec![q_pre];
+            let mut ok = true;
+            for k in 1..=5 {
+                let p = Pose { pos: pinch - a * (o.pregrasp_m * (1.0 - k as f64 / 5.0)), rot };
+                match self.ik.solve(path.last().expect("non-empty"), &p, "approach") {
+                    Ok(q) => path.push(q),
+                    Err(_) => {
+                        ok = false;
+                        break;
+                    }
                 }
             }
+            if !ok {
+                continue;
+            }
+            let reach: Vec<[f64; 6]> = (0..=10).map(|k| lerp_q(&q_start, &q_pre, k as f64 / 10.0)).collect();
+            let clear = reach.iter().chain(path.iter()).all(|q| {
+                distances(&mut self.check, sim, &self.sets, q)
+                    .iter()
+                    .zip(&self.baseline)
+                    .all(|(d, d0)| *d0 < -o.collision_margin_m || *d >= -o.collision_margin_m)
+            });
+            if !clear {
+                continue;
+            }
+            let cost: f64 = q_start.iter().zip(&q_pre).map(|(x, y)| (x - y).abs()).sum();
+            if best.as_ref().is_none_or(|(c, _)| cost < *c) {
+                best = Some((cost, GraspPlan { grasp: g, rot, q_start, q_pre, approach: path }));
+            }
         }
-        if !ok {
-            continue;
-        }
-        let reach: Vec<[f64; 6]> = (0..=10).map(|k| lerp_q(&q_start, &q_pre, k as f64 / 10.0)).collect();
-        // Pairs already touching at the start (the base on the table) are not the path's doing.
-        let clear = reach.iter().chain(path.iter()).all(|q| {
-            distances(&mut check, sim, &sets, q)
-                .iter()
-                .zip(&baseline)
-                .all(|(d, d0)| *d0 < -o.collision_margin_m || *d >= -o.collision_margin_m)
-        });
-        if !clear {
-            continue;
-        }
-        let cost: f64 = q_start.iter().zip(&q_pre).map(|(x, y)| (x - y).abs()).sum();
-        if best.as_ref().is_none_or(|(c, _)| cost < *c) {
-            best = Some((cost, GraspPlan { grasp: g, rot, q_start, q_pre, approach: path }));
-        }
+        best.map(|(_, p)| p)
     }
-    best.map(|(_, p)| p)
 }
 
 /// Whether the target part lies between the closed fingers: rays from both open finger positions towards the
 /// pinch point hit it, at one of three depths along the approach.
-fn part_between_fingers(sim: &mut Sim, part_body: usize, grasp: &Grasp, rot: &Rotation3<f64>) -> bool {
+fn part_between_fingers(sim: &mut Sim, part_body: usize, rot: &Rotation3<f64>) -> bool {
     let pinch = sim.pinch().pos;
     let c = rot * Vector3::y();
     let a = rot * Vector3::z();
     let half = 0.0425;
     // Only group 0: the object; the robot's geoms are in groups 2 and 3.
     let groups = [1u8, 0, 0, 0, 0, 0];
-    let _ = grasp;
     [-0.008, 0.0, 0.008].iter().any(|&dz| {
         [1.0, -1.0].iter().all(|&s| {
             let from = pinch + a * dz + c * (s * half);
@@ -301,6 +319,26 @@ impl Coupling {
         let x = sim.data.xfrc_applied_mut();
         x[self.part] = [0.0; 6];
         x[self.hand] = [0.0; 6];
+    }
+}
+
+/// Applies the coupling for one step; ends it and returns true when the grasp slips.
+fn hold(coupling: &mut Option<Coupling>, sim: &mut Sim, o: &ExecOptions, dt: f64) -> bool {
+    let Some(c) = coupling.as_mut() else { return false };
+    if c.apply(sim, o, dt) <= o.slip_n {
+        return false;
+    }
+    c.release(sim);
+    *coupling = None;
+    true
+}
+
+/// The success threshold of the scene's task and its unit: drawer opening (m), door angle (rad), lift (m).
+pub fn success_threshold(art: &Articulation, o: &ExecOptions) -> (f64, &'static str) {
+    match art {
+        Articulation::Slide { .. } => (o.drawer_m, "m"),
+        Articulation::Hinge { .. } => (o.door_rad, "rad"),
+        Articulation::Free { .. } => (o.lift_m, "m"),
     }
 }
 
@@ -375,11 +413,7 @@ pub fn execute(
         .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: part_name.clone() })?;
     let hand = sim.model.site_bodyid()[sim.idx.pinch_site] as usize;
     let free = matches!(sim.spec.object.articulation, Articulation::Free { .. });
-    let (threshold, unit) = match sim.spec.object.articulation {
-        Articulation::Slide { .. } => (o.drawer_m, "m"),
-        Articulation::Hinge { .. } => (o.door_rad, "rad"),
-        Articulation::Free { .. } => (o.lift_m, "m"),
-    };
+    let (threshold, unit) = success_threshold(&sim.spec.object.articulation, o);
     let z0 = if free { object_motion(sim, 0.0) } else { 0.0 };
     let grip_closed = (255.0 * (1.0 - (plan.grasp.width_m - 0.004) / 0.085)).clamp(0.0, 255.0);
     let mut t = 0.0;
@@ -418,7 +452,7 @@ pub fn execute(
     }
     sim.data.forward();
     let pinch_error_m = (sim.pinch().pos - Vector3::from(plan.grasp.pinch_m)).norm();
-    let grasped = part_between_fingers(sim, part, &plan.grasp, &plan.rot);
+    let grasped = part_between_fingers(sim, part, &plan.rot);
     let mut coupling = grasped.then(|| {
         let (p, r) = body_pose(&sim.data, part);
         let pinch = sim.pinch();
@@ -469,13 +503,7 @@ pub fn execute(
             }
         }
         k += 1;
-        if let Some(c) = coupling.as_mut()
-            && c.apply(sim, o, dt) > o.slip_n
-        {
-            c.release(sim);
-            coupling = None;
-            slipped = true;
-        }
+        slipped |= hold(&mut coupling, sim, o, dt);
         step(sim, &q_cmd, grip_closed, &mut t, rec)?;
     }
     let motion_s = t - t_motion0;
@@ -483,13 +511,7 @@ pub fn execute(
     tracing::debug!(?q_cmd, ?q_now, lead, progress, "motion ended");
     let n = (o.hold_s / dt).round() as usize;
     for _ in 0..n {
-        if let Some(c) = coupling.as_mut()
-            && c.apply(sim, o, dt) > o.slip_n
-        {
-            c.release(sim);
-            coupling = None;
-            slipped = true;
-        }
+        slipped |= hold(&mut coupling, sim, o, dt);
         step(sim, &q_cmd, grip_closed, &mut t, rec)?;
     }
     sim.data.forward();

@@ -160,9 +160,8 @@ fn evaluate(
     }
     // Re-centre between the outermost held points.
     let centre = pinch + c * ((lo + hi) / 2.0);
-    let (half_w, lo, hi) = (width / 2.0, lo - (lo + hi) / 2.0, hi - (lo + hi) / 2.0);
+    let half_w = width / 2.0;
     let antipodal_cos = cloud.normals[hi_i].dot(&c).min(-cloud.normals[lo_i].dot(&c));
-    let _ = (lo, hi);
     for &i in local {
         let d = cloud.points_m[i] - centre;
         let (x, y, z) = (d.dot(&c), d.dot(&b), d.dot(&a));

@@ -202,7 +202,7 @@ mod tests {
         let cloud = ObjectCloud::from_depth(&view, &mask, &cam, 0.02, 3).unwrap();
         let p = Vector3::new(1.0, 0.05, 0.5);
         let px = cam.project(p).unwrap();
-        // Out of the wall (−x, its normal towards the camera), up, and sideways along the wall (+y).
+        // Out of the wall (−x, its normal towards the camera), into it, and up.
         for (d, want) in [
             (-Vector3::x(), DirectionSource::Normal),
             (Vector3::x(), DirectionSource::AgainstNormal),

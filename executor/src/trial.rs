@@ -3,7 +3,7 @@
 
 use crate::cloud::{DepthView, ObjectCloud};
 use crate::error::{ExecError, Result};
-use crate::execute::{ExecOptions, Outcome, Recorder, execute, plan_grasp};
+use crate::execute::{ExecOptions, Outcome, Planner, Recorder, execute, success_threshold};
 use crate::grasp::{Grasp, GripperSpec, sample_grasps};
 use crate::lift::{Affordance3d, LiftOptions, lift};
 use image::GrayImage;
@@ -109,11 +109,7 @@ pub struct TrialOptions {
 }
 
 fn no_plan(reason: &str, scene: &TrialScene, o: &ExecOptions) -> Outcome {
-    let (threshold, unit) = match scene.sim.spec.object.articulation {
-        raap_sim::objects::Articulation::Slide { .. } => (o.drawer_m, "m"),
-        raap_sim::objects::Articulation::Hinge { .. } => (o.door_rad, "rad"),
-        raap_sim::objects::Articulation::Free { .. } => (o.lift_m, "m"),
-    };
+    let (threshold, unit) = success_threshold(&scene.sim.spec.object.articulation, o);
     Outcome {
         success: false,
         reason: reason.into(),
@@ -165,9 +161,10 @@ pub fn run_trial(
     let direction = Vector3::from(lifted.direction_world);
     report.affordance_3d = Some(lifted);
     let mut plan = None;
+    let mut planner = Planner::new(&scene.sim, scene.q_home)?;
     for g in grasps.iter().take(60) {
         report.grasps_tried += 1;
-        if let Some(p) = plan_grasp(&scene.sim, scene.q_home, g, &o.exec) {
+        if let Some(p) = planner.plan(&scene.sim, g, &o.exec) {
             plan = Some(p);
             break;
         }
