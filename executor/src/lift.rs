@@ -195,21 +195,28 @@ mod tests {
         }
     }
 
-    #[test]
-    fn directions_round_trip_through_the_image() {
+    /// The wall point the direction tests lift at.
+    const P: Vector3<f64> = Vector3::new(1.0, 0.05, 0.5);
+
+    /// Lifts, at `P`, the image projection of the 3D direction `d`.
+    fn lift_direction(d: Vector3<f64>) -> Affordance3d {
         let (cam, depth, mask) = scene();
         let view = DepthView { depth_m: &depth, width: 320, height: 240 };
         let cloud = ObjectCloud::from_depth(&view, &mask, &cam, 0.02, 3).unwrap();
-        let p = Vector3::new(1.0, 0.05, 0.5);
-        let px = cam.project(p).unwrap();
+        let px = cam.project(P).unwrap();
+        let a = cam.project_direction(P, d).unwrap();
+        lift(&view, &mask, &cam, &cloud, [px.x, px.y], [a.x, a.y], &LiftOptions::default()).unwrap()
+    }
+
+    #[test]
+    fn directions_round_trip_through_the_image() {
         // Out of the wall (−x, its normal towards the camera), into it, and up.
         for (d, want) in [
             (-Vector3::x(), DirectionSource::Normal),
             (Vector3::x(), DirectionSource::AgainstNormal),
             (Vector3::z(), DirectionSource::Up),
         ] {
-            let a = cam.project_direction(p, d).unwrap();
-            let lifted = lift(&view, &mask, &cam, &cloud, [px.x, px.y], [a.x, a.y], &LiftOptions::default()).unwrap();
+            let lifted = lift_direction(d);
             assert_eq!(lifted.source, want, "{d:?}: {:?}", lifted.candidates);
             let got = Vector3::from(lifted.direction_world);
             assert!(got.dot(&d) > 0.999, "{d:?} lifted to {got:?}");
@@ -219,11 +226,8 @@ mod tests {
 
     #[test]
     fn a_direction_matching_no_prior_lifts_into_the_surface() {
-        let (cam, depth, mask) = scene();
-        let view = DepthView { depth_m: &depth, width: 320, height: 240 };
-        let cloud = ObjectCloud::from_depth(&view, &mask, &cam, 0.02, 3).unwrap();
-        let p = Vector3::new(1.0, 0.05, 0.5);
-        let px = cam.project(p).unwrap();
+        let (cam, _, _) = scene();
+        let p = P;
         let priors = [-Vector3::x(), Vector3::x(), Vector3::z(), -Vector3::z()];
         // A direction within the wall whose image direction is > 45° from every prior's.
         let d = (0..72)
@@ -234,8 +238,7 @@ mod tests {
                 priors.iter().all(|q| angle_deg(cam.project_direction(p, *q).unwrap(), a) > 45.0)
             })
             .expect("such a direction exists for this view");
-        let a = cam.project_direction(p, d).unwrap();
-        let lifted = lift(&view, &mask, &cam, &cloud, [px.x, px.y], [a.x, a.y], &LiftOptions::default()).unwrap();
+        let lifted = lift_direction(d);
         assert_eq!(lifted.source, DirectionSource::Tangent);
         assert!(Vector3::from(lifted.direction_world).dot(&d) > 0.999, "{d:?}: {:?}", lifted.direction_world);
     }
