@@ -38,7 +38,12 @@ pub struct BenchConfig {
     pub efs: Vec<usize>,
     pub graph: GraphParams,
     pub planner: PlannerConfig,
+    /// More planner settings measured beside `planner` on the same build (one row each).
+    pub planner_variants: Vec<PlannerConfig>,
     pub seed: u64,
+    /// Keep each size's built index under `<snapshot>/n<size>` and reuse it when data and graph settings
+    /// match (a 1M build takes most of an hour; query-side settings can then be re-measured in minutes).
+    pub snapshot: Option<std::path::PathBuf>,
 }
 
 impl Default for BenchConfig {
@@ -59,7 +64,9 @@ impl Default for BenchConfig {
             efs: vec![64, 128],
             graph: GraphParams::default(),
             planner: PlannerConfig::default(),
+            planner_variants: Vec::new(),
             seed: 7,
+            snapshot: None,
         }
     }
 }
@@ -89,6 +96,8 @@ pub struct SizeReport {
     pub n: usize,
     pub generate_s: f64,
     pub build_s: f64,
+    /// Seconds to reopen the saved index (checksums, hnsw_rs load, link copy) when a snapshot was reused.
+    pub open_s: Option<f64>,
     pub task_graphs: usize,
     pub rss_growth_mb: f64,
     pub matrix_mb: f64,
@@ -223,6 +232,72 @@ pub fn pick_tasks(index: &Index, target: f64) -> Vec<u32> {
     picked
 }
 
+/// What building one size's index cost (kept beside a snapshot, since a reused one is not rebuilt).
+#[derive(Debug, Clone, Copy, Serialize, serde::Deserialize)]
+struct BuildCost {
+    build_s: f64,
+    rss_growth_mb: f64,
+}
+
+/// Names the synthetic data exactly: a snapshot of other data is not reused.
+fn fingerprint(n: usize, cfg: &BenchConfig) -> String {
+    format!(
+        "bench-clustered n={n} dim={} tasks={} zipf={} clusters={}x{} noise={}/{}/{} seed={}",
+        cfg.dim,
+        cfg.tasks,
+        cfg.zipf_s,
+        cfg.clusters,
+        cfg.clusters_per_task,
+        cfg.noise,
+        cfg.intrinsic_dim,
+        cfg.floor_noise,
+        cfg.seed
+    )
+}
+
+/// Builds the index of `rows`, or reopens the snapshot of the same data and graph settings.
+fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, BuildCost, Option<f64>)> {
+    let id = fingerprint(n, cfg);
+    let root = cfg.snapshot.as_ref().map(|d| d.join(format!("n{n}")));
+    let cost_file = root.as_ref().map(|r| r.join("build-cost.json"));
+    if let (Some(root), Some(cost_file)) = (&root, &cost_file) {
+        let cost = std::fs::read(cost_file).ok().and_then(|b| serde_json::from_slice::<BuildCost>(&b).ok());
+        let t = Instant::now();
+        match (Index::open_detached(root), cost) {
+            (Ok(index), Some(cost)) if index.model_id() == id && index.graph_params() == cfg.graph => {
+                let open_s = t.elapsed().as_secs_f64();
+                tracing::info!(path = %root.display(), open_s, "reusing the snapshot of this size");
+                return Ok((index, cost, Some(open_s)));
+            }
+            (Ok(_), _) => tracing::info!(path = %root.display(), "snapshot of other data or settings: rebuilding"),
+            (Err(e), _) => tracing::info!(path = %root.display(), error = %e, "no usable snapshot: building"),
+        }
+    }
+    let rss0 = rss_mb();
+    let t = Instant::now();
+    let index = Index::from_rows(&id, cfg.dim, rows, cfg.graph)?;
+    let cost = BuildCost { build_s: t.elapsed().as_secs_f64(), rss_growth_mb: rss_mb() - rss0 };
+    if let (Some(root), Some(cost_file)) = (&root, &cost_file) {
+        index.save_detached(root)?;
+        let json = serde_json::to_vec(&cost).expect("cost serialises");
+        std::fs::write(cost_file, json).map_err(crate::IndexError::io(cost_file))?;
+    }
+    Ok((index, cost, None))
+}
+
+/// A planner variant's row label: its settings.
+pub fn planner_label(p: &PlannerConfig) -> String {
+    format!(
+        "planner exact≤{} task exact≤{} dense≥{} ef={}{}{}",
+        p.exact_max_rows,
+        p.task_exact_max_rows,
+        p.graph_min_fraction,
+        p.ef,
+        if p.int8_walk { " int8" } else { "" },
+        if p.parallel_walks { " parallel" } else { "" }
+    )
+}
+
 fn rss_mb() -> f64 {
     let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
     status
@@ -243,11 +318,7 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
         let t0 = Instant::now();
         let (rows, query_maker) = synth_with_queries(n, cfg);
         let generate_s = t0.elapsed().as_secs_f64();
-        let rss0 = rss_mb();
-        let t1 = Instant::now();
-        let mut index = Index::from_rows("bench-clustered", cfg.dim, rows, cfg.graph)?;
-        let build_s = t1.elapsed().as_secs_f64();
-        let rss_growth_mb = rss_mb() - rss0;
+        let (mut index, BuildCost { build_s, rss_growth_mb }, open_s) = build_or_reuse(n, rows, cfg)?;
         let task_graphs = index.task_graph_count();
         progress(&format!(
             "n={n}: generated in {generate_s:.1} s, built in {build_s:.1} s ({task_graphs} task graphs), RSS +{rss_growth_mb:.0} MB"
@@ -277,6 +348,9 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
                 methods.push((format!("task graphs ef={ef}"), planner, Some(Plan::TaskGraphs), false));
             }
             methods.push(("planner".into(), cfg.planner, None, false));
+            for v in &cfg.planner_variants {
+                methods.push((planner_label(v), *v, None, false));
+            }
             if sel < 1.0 {
                 methods.push(("planner, queries of any task".into(), cfg.planner, None, true));
             }
@@ -333,6 +407,7 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
             n,
             generate_s,
             build_s,
+            open_s,
             task_graphs,
             rss_growth_mb,
             matrix_mb: (n * cfg.dim * 4) as f64 / 1e6,
@@ -357,7 +432,8 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         "{} clustered {}-d unit vectors ({} clusters, {noise}, {} clusters per task) over {} tasks of Zipf(s={}) \
          sizes; {} queries per selectivity (noisy copies, same noise, of random allowed entries; \"any task\": of random \
          entries), k={}; HNSW M={} ef_construction={}, own \
-         graphs for tasks of > {} rows; planner exact_max_rows={} graph_min_fraction={} ef={} ef_max={}.\n\n",
+         graphs for tasks of > {} rows; planner exact_max_rows={} task_exact_max_rows={} graph_min_fraction={} ef={} \
+         ef_max={}.\n\n",
         cfg.sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" / "),
         cfg.dim,
         cfg.clusters,
@@ -370,6 +446,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         cfg.graph.ef_construction,
         cfg.graph.task_graph_min_rows,
         cfg.planner.exact_max_rows,
+        cfg.planner.task_exact_max_rows,
         cfg.planner.graph_min_fraction,
         cfg.planner.ef,
         cfg.planner.ef_max,
@@ -380,6 +457,9 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
              {:.0} MB (f32 matrix {:.0} MB, the rest is the graphs and their own copies of the vectors)\n\n",
             r.n, r.task_graphs, r.build_s, r.rss_growth_mb, r.matrix_mb
         );
+        if let Some(open_s) = r.open_s {
+            s += &format!("(this run reopened the saved build: `Index::open_detached` in {open_s:.1} s)\n\n");
+        }
         s += "| selectivity | allowed rows | method | queries | recall@k | p50 ms | p99 ms | QPS | global / task graphs / exact / fallback | min hits |\n";
         s += "|---|---|---|---|---|---|---|---|---|---|\n";
         for row in &r.rows {
@@ -415,5 +495,28 @@ mod tests {
         assert_eq!(s.iter().sum::<usize>(), 10_000);
         assert!(s.windows(2).all(|w| w[0] >= w[1]));
         assert!(s[49] >= 1 && s[0] > 10 * s[49]);
+    }
+
+    #[test]
+    fn a_snapshot_is_reused_for_the_same_data_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = BenchConfig {
+            sizes: vec![600],
+            dim: 32,
+            tasks: 5,
+            clusters: 8,
+            queries: 5,
+            selectivities: vec![1.0],
+            efs: vec![],
+            snapshot: Some(dir.path().to_path_buf()),
+            ..Default::default()
+        };
+        let first = run(&cfg, |_| {}).unwrap();
+        let second = run(&cfg, |_| {}).unwrap();
+        assert_eq!(first[0].build_s, second[0].build_s, "the second run reopens the first build");
+        let recall = |r: &[SizeReport]| r[0].rows.iter().map(|x| x.recall_at_k).collect::<Vec<_>>();
+        assert_eq!(recall(&first), recall(&second));
+        let other = run(&BenchConfig { seed: 8, ..cfg.clone() }, |_| {}).unwrap();
+        assert_ne!(first[0].build_s, other[0].build_s, "other data is built afresh");
     }
 }

@@ -44,7 +44,7 @@ impl Default for GraphParams {
 }
 
 /// Measured (docs/BENCHMARKS.md, Index): an exact scan of up to ~8 000 rows is as fast as one graph search.
-pub const DEFAULT_TASK_GRAPH_MIN_ROWS: usize = 8_000;
+pub const DEFAULT_TASK_GRAPH_MIN_ROWS: usize = 2_000;
 
 /// hnsw_rs caps layers at 16.
 const MAX_LAYER: usize = 16;

@@ -1,12 +1,14 @@
 //! The in-memory index: unit vectors (owned or memory-mapped), entry ids, per-task row lists, the HNSW
 //! graph, task-text embeddings; and the planned search over them.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::exact::{Scored, TopK, normalize, scan_rows};
+use crate::exact::{Scored, TopK, dot, normalize, scan_rows};
 use crate::graph::{self, Graph, GraphParams};
 use crate::links::Links;
 use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
+use crate::quant::QuantMatrix;
 use crate::tasks::TaskFilter;
 use crate::{IndexError, Result};
 
@@ -74,6 +76,8 @@ pub struct Index {
     /// Flat copies of the graphs' links, which searches walk (see [`crate::links`]).
     pub(crate) links: Links,
     pub(crate) task_links: Vec<Option<Links>>,
+    /// int8 codes of `vectors` for graph walks (`PlannerConfig::int8_walk`), made with the links.
+    pub(crate) quant: QuantMatrix,
     pub(crate) params: GraphParams,
     /// Planner settings used by [`Index::search`]; change freely.
     pub planner: PlannerConfig,
@@ -97,6 +101,7 @@ impl Index {
             task_graphs: Vec::new(),
             links: Links::empty(),
             task_links: Vec::new(),
+            quant: QuantMatrix::of(&[], dim),
             params,
             planner: PlannerConfig::default(),
         };
@@ -124,6 +129,23 @@ impl Index {
     pub(crate) fn refresh_links(&mut self) {
         self.links = Links::of(&self.graph);
         self.task_links = self.task_graphs.iter().map(|g| g.as_ref().map(Links::of)).collect();
+        self.quant = QuantMatrix::of(self.vectors.as_slice(), self.dim);
+    }
+
+    /// The `ef` best rows of one graph walk, best first, with exact similarities: ranked by the int8 codes
+    /// and re-scored in f32 when the planner says so, else scored in f32 throughout.
+    fn walk(&self, links: &Links, q: &[f32], ef: usize) -> Vec<Scored> {
+        let vectors = self.vectors.as_slice();
+        if !self.planner.int8_walk {
+            return links.search(vectors, self.dim, q, ef);
+        }
+        let qq = self.quant.query(q);
+        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef);
+        for s in &mut found {
+            s.sim = dot(&vectors[s.row as usize * self.dim..(s.row as usize + 1) * self.dim], q);
+        }
+        found.sort_unstable_by(|a, b| b.cmp(a));
+        found
     }
 
     /// Inserts rows from `start` on into their tasks' graphs, building the graph of a task that has just
@@ -336,7 +358,7 @@ impl Index {
             stats.graph_tries += 1;
             let wide = ((ef as f64 / fraction).ceil() as usize).clamp(ef, self.planner.ef_max.max(ef));
             stats.ef = wide;
-            let mut found = self.links.search(self.vectors.as_slice(), self.dim, q, wide);
+            let mut found = self.walk(&self.links, q, wide);
             found.retain(|s| mask[self.row_task[s.row as usize] as usize]);
             found.truncate(k);
             if found.len() >= want {
@@ -350,37 +372,67 @@ impl Index {
     }
 
     /// Each allowed task's own graph (unfiltered walks), exact scans of the allowed tasks without one (or
-    /// whose graph came up short at `ef_max`), merged.
+    /// small enough to scan, or whose graph came up short at `ef_max`), merged. With `parallel_walks` the
+    /// walks and the scan run on rayon's pool (each is independent; the merge is the same).
     fn search_task_graphs(&self, q: &[f32], task_ids: &[u32], k: usize, stats: &mut SearchStats) -> Vec<Scored> {
-        let mut top = TopK::new(k);
         let mut small: Vec<&[u32]> = Vec::new();
+        let mut graphs: Vec<(u32, &Links)> = Vec::new();
         for &t in task_ids {
             let rows = self.task_rows[t as usize].as_slice();
-            let Some(links) = self.task_links.get(t as usize).and_then(Option::as_ref) else {
-                small.push(rows);
-                continue;
-            };
-            let want = k.min(rows.len());
-            let mut ef = self.planner.ef.max(k);
-            loop {
-                stats.graph_tries += 1;
-                stats.ef = stats.ef.max(ef);
-                let mut found = links.search(self.vectors.as_slice(), self.dim, q, ef);
-                found.truncate(k);
-                if found.len() >= want {
-                    found.into_iter().for_each(|s| top.push(s));
-                    break;
-                }
-                if ef >= self.planner.ef_max {
-                    stats.exact_fallback = true;
-                    tracing::debug!(task = t, ef, found = found.len(), want, "task graph came up short: exact scan");
-                    small.push(rows);
-                    break;
-                }
-                ef = (ef * 2).min(self.planner.ef_max);
+            let graphed = rows.len() > self.planner.task_exact_max_rows;
+            match self.task_links.get(t as usize).and_then(Option::as_ref).filter(|_| graphed) {
+                Some(links) => graphs.push((t, links)),
+                None => small.push(rows),
             }
         }
-        scan_rows(self.vectors.as_slice(), self.dim, small, q, k).into_iter().for_each(|s| top.push(s));
+        let scan = || scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k);
+        let walk = |&(t, links): &(u32, &Links)| self.walk_task(t, links, q, k);
+        let (walks, scanned): (Vec<TaskWalk>, Vec<Scored>) = if self.planner.parallel_walks && graphs.len() > 1 {
+            rayon::join(|| graphs.par_iter().map(walk).collect(), scan)
+        } else if self.planner.parallel_walks && !small.is_empty() && !graphs.is_empty() {
+            rayon::join(|| graphs.iter().map(walk).collect(), scan)
+        } else {
+            (graphs.iter().map(walk).collect(), scan())
+        };
+        let mut top = TopK::new(k);
+        scanned.into_iter().for_each(|s| top.push(s));
+        for w in walks {
+            stats.graph_tries += w.tries;
+            stats.ef = stats.ef.max(w.ef);
+            stats.exact_fallback |= w.fell_back;
+            w.found.into_iter().for_each(|s| top.push(s));
+        }
         top.into_sorted()
     }
+
+    /// Task `t`'s graph walked with `ef` doubled until it returns min(k, rows) rows; an exact scan of the
+    /// task when it still comes up short at `ef_max`.
+    fn walk_task(&self, t: u32, links: &Links, q: &[f32], k: usize) -> TaskWalk {
+        let rows = self.task_rows[t as usize].as_slice();
+        let want = k.min(rows.len());
+        let mut ef = self.planner.ef.max(k);
+        let mut tries = 0;
+        loop {
+            tries += 1;
+            let mut found = self.walk(links, q, ef);
+            found.truncate(k);
+            if found.len() >= want {
+                return TaskWalk { found, tries, ef, fell_back: false };
+            }
+            if ef >= self.planner.ef_max {
+                tracing::debug!(task = t, ef, found = found.len(), want, "task graph came up short: exact scan");
+                let found = scan_rows(self.vectors.as_slice(), self.dim, [rows], q, k);
+                return TaskWalk { found, tries, ef, fell_back: true };
+            }
+            ef = (ef * 2).min(self.planner.ef_max);
+        }
+    }
+}
+
+/// What one task graph's walk returned.
+struct TaskWalk {
+    found: Vec<Scored>,
+    tries: u32,
+    ef: usize,
+    fell_back: bool,
 }

@@ -18,6 +18,7 @@ pub mod graph;
 mod index;
 pub mod links;
 pub mod planner;
+pub mod quant;
 pub mod store;
 mod tasks;
 

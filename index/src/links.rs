@@ -105,13 +105,15 @@ impl Links {
     /// of width `UPPER_EF` down through the upper layers (not hnsw_rs's single greedy hop: on well separated
     /// clusters one path often ends in the wrong cluster), its results seeding a beam of width `ef` on layer 0.
     pub fn search(&self, vectors: &[f32], dim: usize, q: &[f32], ef: usize) -> Vec<Scored> {
+        self.search_by(|r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q), ef)
+    }
+
+    /// [`Links::search`] ranking by `score(row)` (e.g. int8 similarities; the caller re-scores).
+    pub fn search_by(&self, score: impl Fn(u32) -> f32, ef: usize) -> Vec<Scored> {
         if self.rows.is_empty() {
             return Vec::new();
         }
-        let sim = |node: u32| {
-            let r = self.rows[node as usize] as usize;
-            dot(&vectors[r * dim..(r + 1) * dim], q)
-        };
+        let sim = |node: u32| score(self.rows[node as usize]);
         VISITED.with_borrow_mut(|(stamps, epoch)| {
             if stamps.len() < self.rows.len() {
                 stamps.resize(self.rows.len(), 0);

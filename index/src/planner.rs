@@ -14,6 +14,17 @@ use serde::{Deserialize, Serialize};
 pub struct PlannerConfig {
     /// Allowed sets of at most this many rows are scanned exactly.
     pub exact_max_rows: usize,
+    /// In the task-graphs plan, a task of at most this many rows is scanned exactly even when it has a graph
+    /// (an exact scan of a small task costs less than a graph walk, and is exact).
+    #[serde(default = "default_task_exact_max_rows")]
+    pub task_exact_max_rows: usize,
+    /// Graph walks rank candidates by int8 codes of the vectors (a quarter of the memory traffic) and
+    /// re-score their results exactly; exact scans always use f32.
+    #[serde(default = "yes")]
+    pub int8_walk: bool,
+    /// Task-graphs plan: walk the task graphs (and scan the small tasks) in parallel on rayon's pool.
+    #[serde(default = "yes")]
+    pub parallel_walks: bool,
     /// Sets of at least this fraction of the index go to the global graph (its beam widened by
     /// 1/fraction); smaller ones to the per-task graphs.
     pub graph_min_fraction: f64,
@@ -27,6 +38,9 @@ impl Default for PlannerConfig {
     fn default() -> Self {
         Self {
             exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
+            task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
+            int8_walk: true,
+            parallel_walks: true,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
             ef: DEFAULT_EF,
             ef_max: 4096,
@@ -34,14 +48,24 @@ impl Default for PlannerConfig {
     }
 }
 
-/// Measured crossover (docs/BENCHMARKS.md, Index): below it an exact scan beats a filtered graph search.
-pub const DEFAULT_EXACT_MAX_ROWS: usize = 8_000;
-/// Measured (docs/BENCHMARKS.md, Index): see the planner rows there.
+fn yes() -> bool {
+    true
+}
+
+fn default_task_exact_max_rows() -> usize {
+    DEFAULT_EXACT_MAX_ROWS
+}
+
+/// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
+/// ~0.3 ms; 10 000 rows cost 1.2 ms p50 at 1M, where a task graph answers them in ~0.3 ms.
+pub const DEFAULT_EXACT_MAX_ROWS: usize = 3_000;
+/// Measured (docs/BENCHMARKS.md, Index): at 1M rows post-filtering the global graph at 33% gave recall@10
+/// 0.9895, the task graphs 1.0.
 pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
-/// Starting `ef` of a graph search (raised until k allowed rows are found). 256, not the 128 that first
-/// reached 0.99: at 128 the unfiltered recall@10 on 5k–10k clustered vectors sat at 0.992–0.996, too close to
-/// the 0.99 goal (parallel inserts make each graph a little different).
-pub const DEFAULT_EF: usize = 256;
+/// Starting `ef` of a graph search (raised until k allowed rows are found). 128, not 64: with M=32 and
+/// int8 walks, ef 64 gave unfiltered recall@10 0.991 at 10k rows and 0.995 at 100k (128: 0.9985 / 0.9995),
+/// too close to the 0.99 goal; 64 is ~1.5× faster at 1M (docs/BENCHMARKS.md, Index).
+pub const DEFAULT_EF: usize = 128;
 
 /// Which path a search took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -151,7 +151,20 @@ impl Index {
 
     /// Loads the files `h` names, verifying sizes and checksums.
     pub(crate) fn load(memory: &MemoryDir, h: &Header) -> Result<Index> {
-        let root = memory.root();
+        Self::load_in(memory.root(), h)
+    }
+
+    /// Writes an index of no memory (a benchmark's synthetic rows) into `<root>/index`, like [`Index::save`].
+    pub fn save_detached(&self, root: &Path) -> Result<Header> {
+        self.save_in(root, "detached".into(), Vec::new())
+    }
+
+    /// Opens what [`Index::save_detached`] wrote (checksums verified; no memory to compare with).
+    pub fn open_detached(root: &Path) -> Result<Index> {
+        Self::load_in(root, &read_header(root)?)
+    }
+
+    fn load_in(root: &Path, h: &Header) -> Result<Index> {
         let gen_dir = index_dir(root).join(&h.generation);
         let mut maps = BTreeMap::new();
         for (name, want) in &h.files {
@@ -251,6 +264,7 @@ impl Index {
             task_graphs,
             links: crate::links::Links::empty(),
             task_links: Vec::new(),
+            quant: crate::quant::QuantMatrix::of(&[], h.dim),
             params: h.graph,
             planner: PlannerConfig::default(),
         };
@@ -260,7 +274,11 @@ impl Index {
 
     /// Writes the index beside `memory` (a new generation, then the header), returning the header.
     pub fn save(&self, memory: &MemoryDir) -> Result<Header> {
-        let dir = index_dir(memory.root());
+        self.save_in(memory.root(), memory.manifest_sha256().to_string(), memory.manifest().files.clone())
+    }
+
+    fn save_in(&self, root: &Path, manifest_sha256: String, parts: Vec<ManifestFile>) -> Result<Header> {
+        let dir = index_dir(root);
         let nanos = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_nanos());
         let generation = format!("gen-{nanos}-{}", std::process::id());
         let gen_dir = dir.join(&generation);
@@ -304,8 +322,8 @@ impl Index {
             count: self.len(),
             text_model_id: self.text_model_id.clone(),
             text_dim: self.text_dim,
-            memory_manifest_sha256: memory.manifest_sha256().to_string(),
-            parts: memory.manifest().files.clone(),
+            memory_manifest_sha256: manifest_sha256,
+            parts,
             tasks: self.tasks.clone(),
             graph: self.params,
             task_graphs,

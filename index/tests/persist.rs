@@ -61,8 +61,10 @@ fn build_open_grow_and_refuse() {
     expect_refused(root, "gained 1 part(s) (60 rows)");
     let r = build_index(root, &text, &opts).unwrap();
     assert_eq!((r.mode, r.rows, r.added_rows), (BuildMode::Incremental, 360, 60));
-    let index = Index::open(root).unwrap();
+    let mut index = Index::open(root).unwrap();
     assert_eq!(index.task_graph_count(), 3);
+    // Walk the grown task graphs even though these tasks are small enough to scan.
+    index.planner.task_exact_max_rows = 0;
     let newest = part(300, 60);
     for e in newest.iter().step_by(7) {
         let q = index.unit_query(&e.embedding).unwrap();

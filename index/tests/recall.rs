@@ -41,8 +41,12 @@ fn filtered_recall_and_count_at_several_selectivities() {
         // Exercise the graph paths even for small sets: a low exact limit, and each plan forced.
         for (planner, force) in [
             (PlannerConfig { exact_max_rows: 100, ..Default::default() }, None),
+            (
+                PlannerConfig { exact_max_rows: 100, task_exact_max_rows: 0, int8_walk: true, ..Default::default() },
+                None,
+            ),
             (PlannerConfig::default(), Some(Plan::Graph)),
-            (PlannerConfig::default(), Some(Plan::TaskGraphs)),
+            (PlannerConfig { task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
         ] {
             index.planner = planner;
             let (mut hit, mut want) = (0, 0);
@@ -68,7 +72,15 @@ fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
     let (index, queries) = &mut *guard;
     // Narrowest graph searches: the global graph post-filtered to the smallest task (~0.1% of the rows) holds
     // too few of its rows at ef 10 and falls back to the task path, an exact scan for a task without a graph.
-    index.planner = PlannerConfig { exact_max_rows: 0, graph_min_fraction: 0.0, ef: 10, ef_max: 10 };
+    index.planner = PlannerConfig {
+        exact_max_rows: 0,
+        task_exact_max_rows: 0,
+        graph_min_fraction: 0.0,
+        ef: 10,
+        ef_max: 10,
+        int8_walk: false,
+        parallel_walks: false,
+    };
     let smallest = (0..index.tasks().len() as u32).min_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let largest = (0..index.tasks().len() as u32).max_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let rows = index.tasks()[smallest as usize].rows;

@@ -8,7 +8,9 @@ use anyhow::{Context, Result};
 use clap::{Parser, Subcommand};
 use raap_cli::{OutputArgs, UsageError, emit, run_main};
 use raap_index::bench::{self, BenchConfig};
-use raap_index::{BuildOptions, GraphParams, Index, MergeGroups, TaskFilterConfig, build_index, read_header};
+use raap_index::{
+    BuildOptions, GraphParams, Index, MergeGroups, PlannerConfig, TaskFilterConfig, build_index, read_header,
+};
 use raap_models::{BertTextEncoder, ImageEncoder, ModelsConfig, OnnxImageEncoder};
 use serde::Serialize;
 use std::process::ExitCode;
@@ -80,15 +82,25 @@ enum Cmd {
         /// Comma-separated ef values for the forced-HNSW rows.
         #[arg(long, value_delimiter = ',', default_values_t = vec![64usize, 128])]
         efs: Vec<usize>,
-        /// Planner exact-scan limit (rows).
-        #[arg(long)]
-        exact_max_rows: Option<usize>,
-        /// Planner first ef.
-        #[arg(long)]
-        ef: Option<usize>,
-        /// Planner: allowed fraction from which the global graph is used.
-        #[arg(long)]
-        graph_min_fraction: Option<f64>,
+        /// Planner exact-scan limit (rows). Comma-separated values: the first is the planner's, every
+        /// other combination of the planner lists is measured as a variant on the same build.
+        #[arg(long, value_delimiter = ',')]
+        exact_max_rows: Vec<usize>,
+        /// Planner: tasks of at most this many rows are scanned exactly in the task-graphs plan (list).
+        #[arg(long, value_delimiter = ',')]
+        task_exact_max_rows: Vec<usize>,
+        /// Planner first ef (list).
+        #[arg(long, value_delimiter = ',')]
+        ef: Vec<usize>,
+        /// Planner: allowed fraction from which the global graph is used (list).
+        #[arg(long, value_delimiter = ',')]
+        graph_min_fraction: Vec<f64>,
+        /// Planner: walk graphs on int8 codes, re-scoring in f32 (list of true/false).
+        #[arg(long, value_delimiter = ',')]
+        int8_walk: Vec<bool>,
+        /// Planner: walk task graphs in parallel (list of true/false).
+        #[arg(long, value_delimiter = ',')]
+        parallel_walks: Vec<bool>,
         /// Comma-separated selectivities (fractions of the rows allowed).
         #[arg(long, value_delimiter = ',')]
         selectivities: Option<Vec<f64>>,
@@ -105,6 +117,10 @@ enum Cmd {
         /// Dimension of each cluster's noise subspace (384 = isotropic noise, the hardest case).
         #[arg(long)]
         intrinsic_dim: Option<usize>,
+        /// Keep each size's built index under DIR/n<size> and reuse it on the next run of the same data and
+        /// graph settings (only query-side settings then change).
+        #[arg(long, value_name = "DIR")]
+        snapshot: Option<PathBuf>,
         /// Write the Markdown report here as well.
         #[arg(long)]
         report: Option<PathBuf>,
@@ -142,21 +158,22 @@ fn main() -> ExitCode {
                 queries,
                 efs,
                 exact_max_rows,
+                task_exact_max_rows,
                 ef,
                 graph_min_fraction,
+                int8_walk,
+                parallel_walks,
                 selectivities,
                 m,
                 ef_construction,
                 task_graph_min_rows,
                 noise,
                 intrinsic_dim,
+                snapshot,
                 report,
             } => {
                 let graph = GraphParams { m, ef_construction, task_graph_min_rows };
-                let mut cfg = BenchConfig { sizes, queries, efs, graph, ..Default::default() };
-                if let Some(x) = graph_min_fraction {
-                    cfg.planner.graph_min_fraction = x;
-                }
+                let mut cfg = BenchConfig { sizes, queries, efs, graph, snapshot, ..Default::default() };
                 if let Some(x) = selectivities {
                     cfg.selectivities = x;
                 }
@@ -166,12 +183,16 @@ fn main() -> ExitCode {
                 if let Some(x) = intrinsic_dim {
                     cfg.intrinsic_dim = x;
                 }
-                if let Some(x) = exact_max_rows {
-                    cfg.planner.exact_max_rows = x;
-                }
-                if let Some(x) = ef {
-                    cfg.planner.ef = x;
-                }
+                let mut planners = planner_grid(
+                    &exact_max_rows,
+                    &task_exact_max_rows,
+                    &ef,
+                    &graph_min_fraction,
+                    &int8_walk,
+                    &parallel_walks,
+                );
+                cfg.planner = planners.remove(0);
+                cfg.planner_variants = planners;
                 if cfg!(debug_assertions) {
                     tracing::warn!("debug build: benchmark numbers are meaningless; use cargo run --release");
                 }
@@ -184,6 +205,45 @@ fn main() -> ExitCode {
             }
         }
     })
+}
+
+/// Every combination of the planner settings given (an empty list keeps the default); the first one
+/// takes the first value of every list.
+fn planner_grid(
+    exact: &[usize],
+    task_exact: &[usize],
+    ef: &[usize],
+    dense: &[f64],
+    int8: &[bool],
+    parallel: &[bool],
+) -> Vec<PlannerConfig> {
+    let d = PlannerConfig::default();
+    let or = |v: &[usize], x: usize| if v.is_empty() { vec![x] } else { v.to_vec() };
+    let or_b = |v: &[bool], x: bool| if v.is_empty() { vec![x] } else { v.to_vec() };
+    let dense = if dense.is_empty() { vec![d.graph_min_fraction] } else { dense.to_vec() };
+    let mut out = Vec::new();
+    for &exact_max_rows in &or(exact, d.exact_max_rows) {
+        for &task_exact_max_rows in &or(task_exact, d.task_exact_max_rows) {
+            for &ef in &or(ef, d.ef) {
+                for &graph_min_fraction in &dense {
+                    for &int8_walk in &or_b(int8, d.int8_walk) {
+                        for &parallel_walks in &or_b(parallel, d.parallel_walks) {
+                            out.push(PlannerConfig {
+                                exact_max_rows,
+                                task_exact_max_rows,
+                                ef,
+                                graph_min_fraction,
+                                int8_walk,
+                                parallel_walks,
+                                ..d
+                            });
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out
 }
 
 #[derive(Serialize)]

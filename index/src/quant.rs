@@ -1,0 +1,117 @@
+//! An int8 copy of the unit-vector matrix for graph walks: a quarter of the f32 matrix's bytes, so a walk
+//! that reads a random row per neighbour moves a quarter of the memory. Walks rank candidates by these
+//! approximate similarities; their results are re-scored exactly in f32 before anyone sees them.
+
+/// Each row scaled so its largest |component| is 127, rounded; `scale[r]` undoes it.
+pub struct QuantMatrix {
+    dim: usize,
+    codes: Vec<i8>,
+    scale: Vec<f32>,
+}
+
+/// A query in the same code.
+pub struct QuantQuery {
+    codes: Vec<i8>,
+    scale: f32,
+}
+
+fn quantize(v: &[f32], out: &mut [i8]) -> f32 {
+    let max = v.iter().fold(0.0f32, |m, x| m.max(x.abs()));
+    if max == 0.0 {
+        out.iter_mut().for_each(|c| *c = 0);
+        return 0.0;
+    }
+    let s = 127.0 / max;
+    for (c, x) in out.iter_mut().zip(v) {
+        *c = (x * s).round().clamp(-127.0, 127.0) as i8;
+    }
+    1.0 / s
+}
+
+impl QuantMatrix {
+    /// Codes of every row of `vectors` (row-major, width `dim`).
+    pub fn of(vectors: &[f32], dim: usize) -> QuantMatrix {
+        let rows = vectors.len() / dim.max(1);
+        let mut codes = vec![0i8; rows * dim];
+        let scale = vectors.chunks_exact(dim).zip(codes.chunks_exact_mut(dim)).map(|(v, c)| quantize(v, c)).collect();
+        QuantMatrix { dim, codes, scale }
+    }
+
+    pub fn query(&self, q: &[f32]) -> QuantQuery {
+        let mut codes = vec![0i8; self.dim];
+        let scale = quantize(q, &mut codes);
+        QuantQuery { codes, scale }
+    }
+
+    /// Approximate similarity of row `row` and the query.
+    #[inline]
+    pub fn sim(&self, row: u32, q: &QuantQuery) -> f32 {
+        let r = row as usize;
+        dot_i8(&self.codes[r * self.dim..(r + 1) * self.dim], &q.codes) as f32 * self.scale[r] * q.scale
+    }
+
+    /// Bytes held.
+    pub fn bytes(&self) -> usize {
+        self.codes.len() + 4 * self.scale.len()
+    }
+}
+
+/// Integer dot product: AVX2 when the CPU has it (checked at run time), else portable.
+#[inline]
+pub fn dot_i8(a: &[i8], b: &[i8]) -> i32 {
+    debug_assert_eq!(a.len(), b.len());
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the CPU supports AVX2.
+        return unsafe { dot_i8_avx2(a, b) };
+    }
+    a.iter().zip(b).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dot_i8_avx2(a: &[i8], b: &[i8]) -> i32 {
+    use std::arch::x86_64::*;
+    let n = a.len().min(b.len());
+    let (pa, pb) = (a.as_ptr(), b.as_ptr());
+    let ones = _mm256_set1_epi16(1);
+    let mut acc = _mm256_setzero_si256();
+    let mut i = 0;
+    // SAFETY (loads): i + 32 <= n, within both slices.
+    while i + 32 <= n {
+        let (x, y) = unsafe {
+            (_mm256_loadu_si256(pa.add(i).cast::<__m256i>()), _mm256_loadu_si256(pb.add(i).cast::<__m256i>()))
+        };
+        // maddubs multiplies unsigned by signed bytes: |x| times y with x's sign moved onto y. Codes lie in
+        // [-127, 127], so a pair sum is at most 2·127² < 2^15 (no saturation).
+        let prod = _mm256_maddubs_epi16(_mm256_sign_epi8(x, x), _mm256_sign_epi8(y, x));
+        acc = _mm256_add_epi32(acc, _mm256_madd_epi16(prod, ones));
+        i += 32;
+    }
+    let lanes: [i32; 8] = unsafe { std::mem::transmute(acc) };
+    lanes.iter().sum::<i32>() + a[i..n].iter().zip(&b[i..n]).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum::<i32>()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::exact::{dot, normalize};
+
+    #[test]
+    fn int8_dot_matches_the_scalar_one_and_approximates_f32() {
+        let dim = 385; // a tail beyond the 32-wide loop
+        let mut vectors: Vec<f32> = (0..20 * dim).map(|i| ((i * 7919) % 2003) as f32 / 2003.0 - 0.5).collect();
+        vectors.chunks_exact_mut(dim).for_each(|v| normalize(v, "v").unwrap());
+        let m = QuantMatrix::of(&vectors, dim);
+        let q = &vectors[3 * dim..4 * dim];
+        let qq = m.query(q);
+        for r in 0..20u32 {
+            let codes = &m.codes[r as usize * dim..(r as usize + 1) * dim];
+            let scalar: i32 = codes.iter().zip(&qq.codes).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum();
+            assert_eq!(dot_i8(codes, &qq.codes), scalar);
+            let exact = dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q);
+            assert!((m.sim(r, &qq) - exact).abs() < 0.01, "row {r}: {} vs {exact}", m.sim(r, &qq));
+        }
+        assert!(m.bytes() < vectors.len() * 4 / 3);
+    }
+}
