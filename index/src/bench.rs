@@ -288,13 +288,15 @@ fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, 
 /// A planner variant's row label: its settings.
 pub fn planner_label(p: &PlannerConfig) -> String {
     format!(
-        "planner exact≤{} task exact≤{} dense≥{} ef={}{}{}",
+        "planner exact≤{} task exact≤{} dense≥{} ef={}{}{} refine {} upper ef {}",
         p.exact_max_rows,
         p.task_exact_max_rows,
         p.graph_min_fraction,
         p.ef,
         if p.int8_walk { " int8" } else { "" },
-        if p.parallel_walks { " parallel" } else { "" }
+        if p.parallel_walks { " parallel" } else { "" },
+        p.refine_tasks,
+        p.upper_ef
     )
 }
 

@@ -137,10 +137,15 @@ impl Index {
     fn walk(&self, links: &Links, q: &[f32], ef: usize) -> Vec<Scored> {
         let vectors = self.vectors.as_slice();
         if !self.planner.int8_walk {
-            return links.search(vectors, self.dim, q, ef);
+            let dim = self.dim;
+            return links.search_by(
+                |r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q),
+                ef,
+                self.planner.upper_ef,
+            );
         }
         let qq = self.quant.query(q);
-        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef);
+        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef, self.planner.upper_ef);
         for s in &mut found {
             s.sim = dot(&vectors[s.row as usize * self.dim..(s.row as usize + 1) * self.dim], q);
         }
@@ -362,13 +367,37 @@ impl Index {
             found.retain(|s| mask[self.row_task[s.row as usize] as usize]);
             found.truncate(k);
             if found.len() >= want {
-                return Some(found);
+                return Some(self.refine(q, found, k, stats));
             }
             if wide >= self.planner.ef_max {
                 return None;
             }
             ef *= 2;
         }
+    }
+
+    /// The global graph's top k merged with the top k of the own graphs (or scans) of the first
+    /// `refine_tasks` tasks among them: at 1M rows the global graph misses parts of a cluster that the
+    /// smaller task graphs reach (docs/BENCHMARKS.md, Index).
+    fn refine(&self, q: &[f32], found: Vec<Scored>, k: usize, stats: &mut SearchStats) -> Vec<Scored> {
+        let mut tasks: Vec<u32> = Vec::new();
+        for s in &found {
+            let t = self.row_task[s.row as usize];
+            if tasks.len() < self.planner.refine_tasks && !tasks.contains(&t) {
+                tasks.push(t);
+            }
+        }
+        if tasks.is_empty() {
+            return found;
+        }
+        tasks.sort_unstable();
+        let mut merged = found;
+        merged.extend(self.search_task_graphs(q, &tasks, k, stats));
+        // A row found by both carries the same exact similarity, so duplicates end up side by side.
+        merged.sort_unstable_by(|a, b| b.cmp(a));
+        merged.dedup_by_key(|s| s.row);
+        merged.truncate(k);
+        merged
     }
 
     /// Each allowed task's own graph (unfiltered walks), exact scans of the allowed tasks without one (or

@@ -105,11 +105,12 @@ impl Links {
     /// of width `UPPER_EF` down through the upper layers (not hnsw_rs's single greedy hop: on well separated
     /// clusters one path often ends in the wrong cluster), its results seeding a beam of width `ef` on layer 0.
     pub fn search(&self, vectors: &[f32], dim: usize, q: &[f32], ef: usize) -> Vec<Scored> {
-        self.search_by(|r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q), ef)
+        self.search_by(|r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q), ef, UPPER_EF)
     }
 
     /// [`Links::search`] ranking by `score(row)` (e.g. int8 similarities; the caller re-scores).
-    pub fn search_by(&self, score: impl Fn(u32) -> f32, ef: usize) -> Vec<Scored> {
+    /// `upper_ef` is the beam width on the upper layers.
+    pub fn search_by(&self, score: impl Fn(u32) -> f32, ef: usize, upper_ef: usize) -> Vec<Scored> {
         if self.rows.is_empty() {
             return Vec::new();
         }
@@ -130,7 +131,8 @@ impl Links {
             let mut epochs: Vec<u32> = (0..=self.upper.len()).map(|_| next_epoch()).collect();
             for layer in self.upper.iter().rev() {
                 let e = epochs.pop().expect("one epoch per layer");
-                seeds = beam(&seeds, UPPER_EF, |n| layer.get(&n).map_or(&[][..], Vec::as_slice), stamps, e, &sim);
+                seeds =
+                    beam(&seeds, upper_ef.max(1), |n| layer.get(&n).map_or(&[][..], Vec::as_slice), stamps, e, &sim);
             }
             let e = epochs.pop().expect("one epoch per layer");
             let nbrs0 =
@@ -144,7 +146,10 @@ impl Links {
 }
 
 /// Beam width on the upper layers.
-const UPPER_EF: usize = 16;
+/// 64, not 16: at 1M rows on well separated clusters a 16-wide descent ended in the wrong cluster often
+/// enough to hold unfiltered recall@10 at 0.957–0.961; 64 gave 0.9785, and with `refine_tasks` 2 0.9945–0.9995
+/// (docs/BENCHMARKS.md, Index).
+pub const UPPER_EF: usize = 64;
 
 /// The best `ef` nodes (best first) of a best-first walk from `seeds` over `nbrs`; `stamps[n] == epoch`
 /// marks visited nodes.

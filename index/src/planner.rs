@@ -25,6 +25,12 @@ pub struct PlannerConfig {
     /// Task-graphs plan: walk the task graphs (and scan the small tasks) in parallel on rayon's pool.
     #[serde(default = "yes")]
     pub parallel_walks: bool,
+    /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge.
+    #[serde(default)]
+    pub refine_tasks: usize,
+    /// Beam width of graph walks on the upper layers.
+    #[serde(default = "default_upper_ef")]
+    pub upper_ef: usize,
     /// Sets of at least this fraction of the index go to the global graph (its beam widened by
     /// 1/fraction); smaller ones to the per-task graphs.
     pub graph_min_fraction: f64,
@@ -41,11 +47,17 @@ impl Default for PlannerConfig {
             task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             int8_walk: true,
             parallel_walks: true,
+            refine_tasks: DEFAULT_REFINE_TASKS,
+            upper_ef: crate::links::UPPER_EF,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
             ef: DEFAULT_EF,
             ef_max: 4096,
         }
     }
+}
+
+fn default_upper_ef() -> usize {
+    crate::links::UPPER_EF
 }
 
 fn yes() -> bool {
@@ -66,6 +78,11 @@ pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
 /// int8 walks, ef 64 gave unfiltered recall@10 0.991 at 10k rows and 0.995 at 100k (128: 0.9985 / 0.9995),
 /// too close to the 0.99 goal; 64 is ~1.5× faster at 1M (docs/BENCHMARKS.md, Index).
 pub const DEFAULT_EF: usize = 128;
+
+/// Measured (docs/BENCHMARKS.md, Index): at 1M rows the global graph alone reached unfiltered recall@10
+/// 0.9785 (upper beam 64); merging in the own graphs of the first 2 tasks among its top 10 gave 0.9945–0.9995
+/// on two query samples, for ~1.7 ms more (4 tasks: no better than 2).
+pub const DEFAULT_REFINE_TASKS: usize = 2;
 
 /// Which path a search took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -56,6 +56,10 @@ fn filtered_recall_and_count_at_several_selectivities() {
                 let (got, stats) = index.search_rows(&q, &tasks, k, force);
                 assert_eq!(got.len(), k.min(allowed), "sel {sel}: {stats:?}");
                 assert!(got.windows(2).all(|w| w[0].sim >= w[1].sim));
+                let mut rows: Vec<u32> = got.iter().map(|s| s.row).collect();
+                rows.sort_unstable();
+                rows.dedup();
+                assert_eq!(rows.len(), got.len(), "a row returned twice (refine merges two searches)");
                 assert!(got.iter().all(|s| tasks.contains(&index.row_task_of(s.row))), "a row of a filtered-out task");
                 want += truth.len();
                 hit += got.iter().filter(|s| truth.iter().any(|t| t.row == s.row)).count();
@@ -80,6 +84,8 @@ fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
         ef_max: 10,
         int8_walk: false,
         parallel_walks: false,
+        refine_tasks: 0,
+        upper_ef: 16,
     };
     let smallest = (0..index.tasks().len() as u32).min_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let largest = (0..index.tasks().len() as u32).max_by_key(|&t| index.tasks()[t as usize].rows).unwrap();

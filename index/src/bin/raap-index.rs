@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use clap::{Parser, Subcommand};
+use clap::{Args, Parser, Subcommand};
 use raap_cli::{OutputArgs, UsageError, emit, run_main};
 use raap_index::bench::{self, BenchConfig};
 use raap_index::{
@@ -82,25 +82,9 @@ enum Cmd {
         /// Comma-separated ef values for the forced-HNSW rows.
         #[arg(long, value_delimiter = ',', default_values_t = vec![64usize, 128])]
         efs: Vec<usize>,
-        /// Planner exact-scan limit (rows). Comma-separated values: the first is the planner's, every
-        /// other combination of the planner lists is measured as a variant on the same build.
-        #[arg(long, value_delimiter = ',')]
-        exact_max_rows: Vec<usize>,
-        /// Planner: tasks of at most this many rows are scanned exactly in the task-graphs plan (list).
-        #[arg(long, value_delimiter = ',')]
-        task_exact_max_rows: Vec<usize>,
-        /// Planner first ef (list).
-        #[arg(long, value_delimiter = ',')]
-        ef: Vec<usize>,
-        /// Planner: allowed fraction from which the global graph is used (list).
-        #[arg(long, value_delimiter = ',')]
-        graph_min_fraction: Vec<f64>,
-        /// Planner: walk graphs on int8 codes, re-scoring in f32 (list of true/false).
-        #[arg(long, value_delimiter = ',')]
-        int8_walk: Vec<bool>,
-        /// Planner: walk task graphs in parallel (list of true/false).
-        #[arg(long, value_delimiter = ',')]
-        parallel_walks: Vec<bool>,
+        /// Planner settings (lists: every combination is measured on the same build).
+        #[command(flatten)]
+        planner: Box<PlannerArgs>,
         /// Comma-separated selectivities (fractions of the rows allowed).
         #[arg(long, value_delimiter = ',')]
         selectivities: Option<Vec<f64>>,
@@ -157,12 +141,7 @@ fn main() -> ExitCode {
                 sizes,
                 queries,
                 efs,
-                exact_max_rows,
-                task_exact_max_rows,
-                ef,
-                graph_min_fraction,
-                int8_walk,
-                parallel_walks,
+                planner,
                 selectivities,
                 m,
                 ef_construction,
@@ -183,14 +162,7 @@ fn main() -> ExitCode {
                 if let Some(x) = intrinsic_dim {
                     cfg.intrinsic_dim = x;
                 }
-                let mut planners = planner_grid(
-                    &exact_max_rows,
-                    &task_exact_max_rows,
-                    &ef,
-                    &graph_min_fraction,
-                    &int8_walk,
-                    &parallel_walks,
-                );
+                let mut planners = planner.grid();
                 cfg.planner = planners.remove(0);
                 cfg.planner_variants = planners;
                 if cfg!(debug_assertions) {
@@ -207,43 +179,68 @@ fn main() -> ExitCode {
     })
 }
 
-/// Every combination of the planner settings given (an empty list keeps the default); the first one
-/// takes the first value of every list.
-fn planner_grid(
-    exact: &[usize],
-    task_exact: &[usize],
-    ef: &[usize],
-    dense: &[f64],
-    int8: &[bool],
-    parallel: &[bool],
-) -> Vec<PlannerConfig> {
-    let d = PlannerConfig::default();
-    let or = |v: &[usize], x: usize| if v.is_empty() { vec![x] } else { v.to_vec() };
-    let or_b = |v: &[bool], x: bool| if v.is_empty() { vec![x] } else { v.to_vec() };
-    let dense = if dense.is_empty() { vec![d.graph_min_fraction] } else { dense.to_vec() };
-    let mut out = Vec::new();
-    for &exact_max_rows in &or(exact, d.exact_max_rows) {
-        for &task_exact_max_rows in &or(task_exact, d.task_exact_max_rows) {
-            for &ef in &or(ef, d.ef) {
-                for &graph_min_fraction in &dense {
-                    for &int8_walk in &or_b(int8, d.int8_walk) {
-                        for &parallel_walks in &or_b(parallel, d.parallel_walks) {
-                            out.push(PlannerConfig {
-                                exact_max_rows,
-                                task_exact_max_rows,
-                                ef,
-                                graph_min_fraction,
-                                int8_walk,
-                                parallel_walks,
-                                ..d
-                            });
-                        }
-                    }
+/// The bench's planner lists: the first value of each is "the planner", every other combination a variant.
+#[derive(Args, Debug)]
+struct PlannerArgs {
+    /// Planner exact-scan limit (rows). Comma-separated values: the first is the planner's, every
+    /// other combination of the planner lists is measured as a variant on the same build.
+    #[arg(long, value_delimiter = ',')]
+    exact_max_rows: Vec<usize>,
+    /// Planner: tasks of at most this many rows are scanned exactly in the task-graphs plan (list).
+    #[arg(long, value_delimiter = ',')]
+    task_exact_max_rows: Vec<usize>,
+    /// Planner first ef (list).
+    #[arg(long, value_delimiter = ',')]
+    ef: Vec<usize>,
+    /// Planner: allowed fraction from which the global graph is used (list).
+    #[arg(long, value_delimiter = ',')]
+    graph_min_fraction: Vec<f64>,
+    /// Planner: walk graphs on int8 codes, re-scoring in f32 (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    int8_walk: Vec<bool>,
+    /// Planner: walk task graphs in parallel (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    parallel_walks: Vec<bool>,
+    /// Planner: tasks of the global graph's top k whose own graphs are walked too (list).
+    #[arg(long, value_delimiter = ',')]
+    refine_tasks: Vec<usize>,
+    /// Planner: beam width on the graphs' upper layers (list).
+    #[arg(long, value_delimiter = ',')]
+    upper_ef: Vec<usize>,
+}
+
+impl PlannerArgs {
+    /// Every combination of the settings given (an empty list keeps the default); the first takes the first
+    /// value of every list.
+    fn grid(&self) -> Vec<PlannerConfig> {
+        fn expand<T: Copy>(
+            grid: Vec<PlannerConfig>,
+            values: &[T],
+            set: impl Fn(&mut PlannerConfig, T),
+        ) -> Vec<PlannerConfig> {
+            if values.is_empty() {
+                return grid;
+            }
+            let mut out = Vec::with_capacity(grid.len() * values.len());
+            for p in grid {
+                for &v in values {
+                    let mut p = p;
+                    set(&mut p, v);
+                    out.push(p);
                 }
             }
+            out
         }
+        let mut g = vec![PlannerConfig::default()];
+        g = expand(g, &self.exact_max_rows, |p, v| p.exact_max_rows = v);
+        g = expand(g, &self.task_exact_max_rows, |p, v| p.task_exact_max_rows = v);
+        g = expand(g, &self.ef, |p, v| p.ef = v);
+        g = expand(g, &self.graph_min_fraction, |p, v| p.graph_min_fraction = v);
+        g = expand(g, &self.int8_walk, |p, v| p.int8_walk = v);
+        g = expand(g, &self.parallel_walks, |p, v| p.parallel_walks = v);
+        g = expand(g, &self.refine_tasks, |p, v| p.refine_tasks = v);
+        expand(g, &self.upper_ef, |p, v| p.upper_ef = v)
     }
-    out
 }
 
 #[derive(Serialize)]
