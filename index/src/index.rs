@@ -135,19 +135,13 @@ impl Index {
     /// The `ef` best rows of one graph walk, best first, with exact similarities: ranked by the int8 codes
     /// and re-scored in f32 when the planner says so, else scored in f32 throughout.
     fn walk(&self, links: &Links, q: &[f32], ef: usize) -> Vec<Scored> {
-        let vectors = self.vectors.as_slice();
         if !self.planner.int8_walk {
-            let dim = self.dim;
-            return links.search_by(
-                |r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q),
-                ef,
-                self.planner.upper_ef,
-            );
+            return links.search_by(|r| dot(self.vector(r), q), ef, self.planner.upper_ef);
         }
         let qq = self.quant.query(q);
         let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef, self.planner.upper_ef);
         for s in &mut found {
-            s.sim = dot(&vectors[s.row as usize * self.dim..(s.row as usize + 1) * self.dim], q);
+            s.sim = dot(self.vector(s.row), q);
         }
         found.sort_unstable_by(|a, b| b.cmp(a));
         found
@@ -416,10 +410,10 @@ impl Index {
         }
         let scan = || scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k);
         let walk = |&(t, links): &(u32, &Links)| self.walk_task(t, links, q, k);
-        let (walks, scanned): (Vec<TaskWalk>, Vec<Scored>) = if self.planner.parallel_walks && graphs.len() > 1 {
+        // Worth a thread hop only with two or more pieces of work (walks, or a walk and the scan).
+        let pieces = graphs.len() + usize::from(!small.is_empty());
+        let (walks, scanned): (Vec<TaskWalk>, Vec<Scored>) = if self.planner.parallel_walks && pieces > 1 {
             rayon::join(|| graphs.par_iter().map(walk).collect(), scan)
-        } else if self.planner.parallel_walks && !small.is_empty() && !graphs.is_empty() {
-            rayon::join(|| graphs.iter().map(walk).collect(), scan)
         } else {
             (graphs.iter().map(walk).collect(), scan())
         };

@@ -11,25 +11,21 @@ use serde::{Deserialize, Serialize};
 
 /// Planner settings. Defaults come from `raap-index bench` on this machine (docs/BENCHMARKS.md, Index).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default)] // fields a stored config lacks take the defaults below
 pub struct PlannerConfig {
     /// Allowed sets of at most this many rows are scanned exactly.
     pub exact_max_rows: usize,
     /// In the task-graphs plan, a task of at most this many rows is scanned exactly even when it has a graph
     /// (an exact scan of a small task costs less than a graph walk, and is exact).
-    #[serde(default = "default_task_exact_max_rows")]
     pub task_exact_max_rows: usize,
     /// Graph walks rank candidates by int8 codes of the vectors (a quarter of the memory traffic) and
     /// re-score their results exactly; exact scans always use f32.
-    #[serde(default = "yes")]
     pub int8_walk: bool,
     /// Task-graphs plan: walk the task graphs (and scan the small tasks) in parallel on rayon's pool.
-    #[serde(default = "yes")]
     pub parallel_walks: bool,
     /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge.
-    #[serde(default)]
     pub refine_tasks: usize,
     /// Beam width of graph walks on the upper layers.
-    #[serde(default = "default_upper_ef")]
     pub upper_ef: usize,
     /// Sets of at least this fraction of the index go to the global graph (its beam widened by
     /// 1/fraction); smaller ones to the per-task graphs.
@@ -54,18 +50,6 @@ impl Default for PlannerConfig {
             ef_max: 4096,
         }
     }
-}
-
-fn default_upper_ef() -> usize {
-    crate::links::UPPER_EF
-}
-
-fn yes() -> bool {
-    true
-}
-
-fn default_task_exact_max_rows() -> usize {
-    DEFAULT_EXACT_MAX_ROWS
 }
 
 /// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
