@@ -145,12 +145,13 @@ impl Queries {
 /// The cluster model: centres and, for low-rank noise, each cluster's noise directions.
 struct Clusters {
     centres: Vec<Vec<f32>>,
-    /// Per cluster `intrinsic_dim` directions of N(0, I) entries (empty for isotropic noise).
+    /// Per cluster `intrinsic_dim` random unit directions (empty for isotropic noise).
     bases: Vec<Vec<Vec<f32>>>,
 }
 
 impl Clusters {
-    /// Adds cluster `c`'s noise to `v`: σ·N(0, I), or σ·√(d/r)·Σ z_j b_j + floor·N(0, I) (same expected norm).
+    /// Adds cluster `c`'s noise to `v`: σ·N(0, I), or σ·√(d/r)·Σ z_j b_j + floor·N(0, I) with unit b_j (same
+    /// expected norm σ·√d).
     fn add_noise(&self, v: &mut [f32], c: usize, cfg: &BenchConfig, r: &mut StdRng, normal: &Normal<f32>) {
         if self.bases[c].is_empty() {
             for x in v.iter_mut() {
@@ -192,7 +193,15 @@ pub fn synth_with_queries(n: usize, cfg: &BenchConfig) -> (NewRows, Queries) {
     let bases = (0..cfg.clusters)
         .map(|_| {
             let r = if low_rank { cfg.intrinsic_dim } else { 0 };
-            (0..r).map(|_| (0..cfg.dim).map(|_| normal.sample(&mut rng)).collect()).collect()
+            // Unit directions: N(0, I) ones (norm ≈ √d) made the noise √d times σ·√d, so every cluster was
+            // a whole 15-sphere around the origin (cosine to its centre ≈ 0.04, not the documented value).
+            (0..r)
+                .map(|_| {
+                    let mut b: Vec<f32> = (0..cfg.dim).map(|_| normal.sample(&mut rng)).collect();
+                    normalize(&mut b, "noise direction").expect("non-zero");
+                    b
+                })
+                .collect()
         })
         .collect();
     let model = Clusters { centres, bases };
@@ -239,10 +248,10 @@ struct BuildCost {
     rss_growth_mb: f64,
 }
 
-/// Names the synthetic data exactly: a snapshot of other data is not reused.
+/// Names the synthetic data exactly: a snapshot of other data is not reused (v2: unit noise directions).
 fn fingerprint(n: usize, cfg: &BenchConfig) -> String {
     format!(
-        "bench-clustered n={n} dim={} tasks={} zipf={} clusters={}x{} noise={}/{}/{} seed={}",
+        "bench-clustered-v2 n={n} dim={} tasks={} zipf={} clusters={}x{} noise={}/{}/{} seed={}",
         cfg.dim,
         cfg.tasks,
         cfg.zipf_s,
@@ -288,15 +297,17 @@ fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, 
 /// A planner variant's row label: its settings.
 pub fn planner_label(p: &PlannerConfig) -> String {
     format!(
-        "planner exact≤{} task exact≤{} dense≥{} ef={}{}{} refine {} upper ef {}",
+        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{} refine {}",
         p.exact_max_rows,
         p.task_exact_max_rows,
         p.graph_min_fraction,
         p.ef,
+        p.task_ef,
+        p.upper_ef,
+        p.task_upper_ef,
         if p.int8_walk { " int8" } else { "" },
         if p.parallel_walks { " parallel" } else { "" },
         p.refine_tasks,
-        p.upper_ef
     )
 }
 
@@ -345,7 +356,7 @@ pub fn run(cfg: &BenchConfig, mut progress: impl FnMut(&str)) -> Result<Vec<Size
             let mut methods: Vec<(String, PlannerConfig, Option<Plan>, bool)> =
                 vec![("exact (brute force)".into(), cfg.planner, Some(Plan::Exact), false)];
             for &ef in &cfg.efs {
-                let planner = PlannerConfig { ef, ..cfg.planner };
+                let planner = PlannerConfig { ef, task_ef: ef, ..cfg.planner };
                 methods.push((format!("global graph ef={ef}"), planner, Some(Plan::Graph), false));
                 methods.push((format!("task graphs ef={ef}"), planner, Some(Plan::TaskGraphs), false));
             }

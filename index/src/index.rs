@@ -134,12 +134,12 @@ impl Index {
 
     /// The `ef` best rows of one graph walk, best first, with exact similarities: ranked by the int8 codes
     /// and re-scored in f32 when the planner says so, else scored in f32 throughout.
-    fn walk(&self, links: &Links, q: &[f32], ef: usize) -> Vec<Scored> {
+    fn walk(&self, links: &Links, q: &[f32], ef: usize, upper_ef: usize) -> Vec<Scored> {
         if !self.planner.int8_walk {
-            return links.search_by(|r| dot(self.vector(r), q), ef, self.planner.upper_ef);
+            return links.search_by(|r| dot(self.vector(r), q), ef, upper_ef);
         }
         let qq = self.quant.query(q);
-        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef, self.planner.upper_ef);
+        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef, upper_ef);
         for s in &mut found {
             s.sim = dot(self.vector(s.row), q);
         }
@@ -357,7 +357,7 @@ impl Index {
             stats.graph_tries += 1;
             let wide = ((ef as f64 / fraction).ceil() as usize).clamp(ef, self.planner.ef_max.max(ef));
             stats.ef = wide;
-            let mut found = self.walk(&self.links, q, wide);
+            let mut found = self.walk(&self.links, q, wide, self.planner.upper_ef);
             found.retain(|s| mask[self.row_task[s.row as usize] as usize]);
             found.truncate(k);
             if found.len() >= want {
@@ -433,11 +433,11 @@ impl Index {
     fn walk_task(&self, t: u32, links: &Links, q: &[f32], k: usize) -> TaskWalk {
         let rows = self.task_rows[t as usize].as_slice();
         let want = k.min(rows.len());
-        let mut ef = self.planner.ef.max(k);
+        let mut ef = self.planner.task_ef.max(k);
         let mut tries = 0;
         loop {
             tries += 1;
-            let mut found = self.walk(links, q, ef);
+            let mut found = self.walk(links, q, ef, self.planner.task_upper_ef);
             found.truncate(k);
             if found.len() >= want {
                 return TaskWalk { found, tries, ef, fell_back: false };

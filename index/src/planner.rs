@@ -25,13 +25,17 @@ pub struct PlannerConfig {
     pub parallel_walks: bool,
     /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge.
     pub refine_tasks: usize,
-    /// Beam width of graph walks on the upper layers.
+    /// Beam width of the global graph's walks on its upper layers.
     pub upper_ef: usize,
+    /// Beam width of task-graph walks on their upper layers.
+    pub task_upper_ef: usize,
     /// Sets of at least this fraction of the index go to the global graph (its beam widened by
     /// 1/fraction); smaller ones to the per-task graphs.
     pub graph_min_fraction: f64,
-    /// First `ef` of a graph search (raised to k when k is larger).
+    /// First `ef` of a global-graph search (raised to k when k is larger).
     pub ef: usize,
+    /// First `ef` of a task-graph walk (raised to k when k is larger).
+    pub task_ef: usize,
     /// `ef` is doubled up to this before the exact fallback.
     pub ef_max: usize,
 }
@@ -45,8 +49,10 @@ impl Default for PlannerConfig {
             parallel_walks: true,
             refine_tasks: DEFAULT_REFINE_TASKS,
             upper_ef: crate::links::UPPER_EF,
+            task_upper_ef: DEFAULT_TASK_UPPER_EF,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
             ef: DEFAULT_EF,
+            task_ef: DEFAULT_TASK_EF,
             ef_max: 4096,
         }
     }
@@ -62,6 +68,11 @@ pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
 /// int8 walks, ef 64 gave unfiltered recall@10 0.991 at 10k rows and 0.995 at 100k (128: 0.9985 / 0.9995),
 /// too close to the 0.99 goal; 64 is ~1.5× faster at 1M (docs/BENCHMARKS.md, Index).
 pub const DEFAULT_EF: usize = 128;
+
+/// Starting `ef` of a task-graph walk. PROVISIONAL
+pub const DEFAULT_TASK_EF: usize = 64;
+/// Upper-layer beam of a task-graph walk. PROVISIONAL
+pub const DEFAULT_TASK_UPPER_EF: usize = 16;
 
 /// Measured (docs/BENCHMARKS.md, Index): at 1M rows the global graph alone reached unfiltered recall@10
 /// 0.9785 (upper beam 64); merging in the own graphs of the first 2 tasks among its top 10 gave 0.9945–0.9995

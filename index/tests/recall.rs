@@ -13,7 +13,7 @@ fn shared() -> &'static Mutex<(Index, Vec<Vec<f32>>)> {
 
 fn setup() -> (Index, Vec<Vec<f32>>) {
     let cfg = BenchConfig { queries: 100, ..Default::default() };
-    // Tasks of > 200 rows get their own graph (the default 8 000 would leave none at 5k rows).
+    // Tasks of > 200 rows get their own graph (the default 2 000 would leave only the largest at 5k rows).
     let params = GraphParams { task_graph_min_rows: 200, ..Default::default() };
     let index = Index::from_rows("bench", cfg.dim, synth(5_000, &cfg), params).unwrap();
     assert!(index.task_graph_count() >= 3);
@@ -81,11 +81,13 @@ fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
         task_exact_max_rows: 0,
         graph_min_fraction: 0.0,
         ef: 10,
+        task_ef: 10,
         ef_max: 10,
         int8_walk: false,
         parallel_walks: false,
         refine_tasks: 0,
         upper_ef: 16,
+        task_upper_ef: 16,
     };
     let smallest = (0..index.tasks().len() as u32).min_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let largest = (0..index.tasks().len() as u32).max_by_key(|&t| index.tasks()[t as usize].rows).unwrap();

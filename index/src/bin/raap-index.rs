@@ -189,9 +189,12 @@ struct PlannerArgs {
     /// Planner: tasks of at most this many rows are scanned exactly in the task-graphs plan (list).
     #[arg(long, value_delimiter = ',')]
     task_exact_max_rows: Vec<usize>,
-    /// Planner first ef (list).
+    /// Planner first ef of the global graph (list).
     #[arg(long, value_delimiter = ',')]
     ef: Vec<usize>,
+    /// Planner first ef of task-graph walks (list).
+    #[arg(long, value_delimiter = ',')]
+    task_ef: Vec<usize>,
     /// Planner: allowed fraction from which the global graph is used (list).
     #[arg(long, value_delimiter = ',')]
     graph_min_fraction: Vec<f64>,
@@ -204,9 +207,12 @@ struct PlannerArgs {
     /// Planner: tasks of the global graph's top k whose own graphs are walked too (list).
     #[arg(long, value_delimiter = ',')]
     refine_tasks: Vec<usize>,
-    /// Planner: beam width on the graphs' upper layers (list).
+    /// Planner: beam width on the global graph's upper layers (list).
     #[arg(long, value_delimiter = ',')]
     upper_ef: Vec<usize>,
+    /// Planner: beam width on the task graphs' upper layers (list).
+    #[arg(long, value_delimiter = ',')]
+    task_upper_ef: Vec<usize>,
 }
 
 impl PlannerArgs {
@@ -235,11 +241,13 @@ impl PlannerArgs {
         g = expand(g, &self.exact_max_rows, |p, v| p.exact_max_rows = v);
         g = expand(g, &self.task_exact_max_rows, |p, v| p.task_exact_max_rows = v);
         g = expand(g, &self.ef, |p, v| p.ef = v);
+        g = expand(g, &self.task_ef, |p, v| p.task_ef = v);
         g = expand(g, &self.graph_min_fraction, |p, v| p.graph_min_fraction = v);
         g = expand(g, &self.int8_walk, |p, v| p.int8_walk = v);
         g = expand(g, &self.parallel_walks, |p, v| p.parallel_walks = v);
         g = expand(g, &self.refine_tasks, |p, v| p.refine_tasks = v);
-        expand(g, &self.upper_ef, |p, v| p.upper_ef = v)
+        g = expand(g, &self.upper_ef, |p, v| p.upper_ef = v);
+        expand(g, &self.task_upper_ef, |p, v| p.task_upper_ef = v)
     }
 }
 
