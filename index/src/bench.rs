@@ -446,7 +446,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
          sizes; {} queries per selectivity (noisy copies, same noise, of random allowed entries; \"any task\": of random \
          entries), k={}; HNSW M={} ef_construction={}, own \
          graphs for tasks of > {} rows; planner exact_max_rows={} task_exact_max_rows={} graph_min_fraction={} ef={} \
-         ef_max={}.\n\n",
+         task_ef={} upper_ef={} task_upper_ef={} refine_tasks={} ef_max={}.\n\n",
         cfg.sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" / "),
         cfg.dim,
         cfg.clusters,
@@ -462,6 +462,10 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         cfg.planner.task_exact_max_rows,
         cfg.planner.graph_min_fraction,
         cfg.planner.ef,
+        cfg.planner.task_ef,
+        cfg.planner.upper_ef,
+        cfg.planner.task_upper_ef,
+        cfg.planner.refine_tasks,
         cfg.planner.ef_max,
     );
     for r in reports {

@@ -145,10 +145,9 @@ impl Links {
     }
 }
 
-/// Beam width on the upper layers.
-/// 64, not 16: at 1M rows on well separated clusters a 16-wide descent ended in the wrong cluster often
-/// enough to hold unfiltered recall@10 at 0.957–0.961; 64 gave 0.9785, and with `refine_tasks` 2 0.9945–0.9995
-/// (docs/BENCHMARKS.md, Index).
+/// Beam width on the global graph's upper layers.
+/// 64, not 16: at 1M rows a 16-wide descent ends in the wrong cluster often enough to hold unfiltered
+/// recall@10 at 0.969 (64: 0.984, and 0.995 with `refine_tasks` 2; docs/BENCHMARKS.md, Index).
 pub const UPPER_EF: usize = 64;
 
 /// The best `ef` nodes (best first) of a best-first walk from `seeds` over `nbrs`; `stamps[n] == epoch`

@@ -59,24 +59,26 @@ impl Default for PlannerConfig {
 }
 
 /// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
-/// ~0.3 ms; 10 000 rows cost 1.2 ms p50 at 1M, where a task graph answers them in ~0.3 ms.
+/// ~0.3 ms; 10 000 rows cost 1.3–5.6 ms p50 at 1M (two machines), where the task graphs answer in 0.3–0.4 ms.
 pub const DEFAULT_EXACT_MAX_ROWS: usize = 3_000;
-/// Measured (docs/BENCHMARKS.md, Index): at 1M rows post-filtering the global graph at 33% gave recall@10
-/// 0.9895, the task graphs 1.0.
+/// Measured (docs/BENCHMARKS.md, Index): at 1M rows and 33% the post-filtered global graph gave recall@10
+/// 0.9975 at 6.1 ms p50 (ef 128), the task graphs 0.9985 at 2.4 ms (ef 64).
 pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
-/// Starting `ef` of a graph search (raised until k allowed rows are found). 128, not 64: with M=32 and
-/// int8 walks, ef 64 gave unfiltered recall@10 0.991 at 10k rows and 0.995 at 100k (128: 0.9985 / 0.9995),
-/// too close to the 0.99 goal; 64 is ~1.5× faster at 1M (docs/BENCHMARKS.md, Index).
+/// Starting `ef` of a global-graph search (raised until k allowed rows are found). Measured at 1M rows
+/// (docs/BENCHMARKS.md, Index): unfiltered recall@10 0.984 at 128 and 0.9765 at 64 (0.995 / 0.988 with the
+/// refine step), so 64 would miss the 0.99 goal.
 pub const DEFAULT_EF: usize = 128;
 
-/// Starting `ef` of a task-graph walk. PROVISIONAL
+/// Starting `ef` of a task-graph walk. Measured at 1M rows (docs/BENCHMARKS.md, Index): at 10% / 33%
+/// selectivity 64 gave recall@10 0.999 / 0.9985 at p99 1.27 / 2.42 ms, 128 gave 1.0 / 0.9995 at ~2 / ~5 ms.
 pub const DEFAULT_TASK_EF: usize = 64;
-/// Upper-layer beam of a task-graph walk. PROVISIONAL
+/// Upper-layer beam of a task-graph walk: a task graph's few clusters are reached by a narrow beam (1M
+/// rows, 10%: recall 0.999 at 16 and at 64, p99 1.27 vs 1.60 ms), unlike the global graph's (`links::UPPER_EF`).
 pub const DEFAULT_TASK_UPPER_EF: usize = 16;
 
 /// Measured (docs/BENCHMARKS.md, Index): at 1M rows the global graph alone reached unfiltered recall@10
-/// 0.9785 (upper beam 64); merging in the own graphs of the first 2 tasks among its top 10 gave 0.9945–0.9995
-/// on two query samples, for ~1.7 ms more (4 tasks: no better than 2).
+/// 0.984 (upper beam 64, ef 128); merging in the own graphs of the first 2 tasks among its top 10 gave 0.995,
+/// for ~2 ms more p50 on the 2026-12-17 machine (on the earlier, √d-noise data 4 tasks were no better than 2).
 pub const DEFAULT_REFINE_TASKS: usize = 2;
 
 /// Which path a search took.
