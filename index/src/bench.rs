@@ -507,6 +507,25 @@ mod tests {
     use super::*;
 
     #[test]
+    fn low_rank_rows_lie_at_the_documented_cosine_to_their_centre() {
+        use crate::exact::dot;
+        // Noise norm σ·√d ≈ 1.18 (+ floor) gives cos ≈ 1/√(1 + σ²d + floor²d) ≈ 0.64; the old generator's
+        // √d-too-large noise gave ≈ 0.04.
+        let cfg = BenchConfig::default();
+        let (rows, queries) = synth_with_queries(2_000, &cfg);
+        let d = cfg.dim as f32;
+        let expected = 1.0 / (1.0 + cfg.noise * cfg.noise * d + cfg.floor_noise * cfg.floor_noise * d).sqrt();
+        let mean = rows
+            .vectors
+            .chunks(cfg.dim)
+            .zip(&queries.row_cluster)
+            .map(|(v, &c)| dot(v, &queries.model.centres[c]) / dot(v, v).sqrt())
+            .sum::<f32>()
+            / 2_000.0;
+        assert!((mean - expected).abs() < 0.05, "mean cosine to centre {mean}, expected ≈ {expected}");
+    }
+
+    #[test]
     fn zipf_sizes_sum_and_decrease() {
         let s = zipf_sizes(10_000, 50, 1.5);
         assert_eq!(s.iter().sum::<usize>(), 10_000);
