@@ -297,7 +297,7 @@ fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, 
 /// A planner variant's row label: its settings.
 pub fn planner_label(p: &PlannerConfig) -> String {
     format!(
-        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{} refine {}",
+        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{} refine {}{}{} ef {} probe {}{}",
         p.exact_max_rows,
         p.task_exact_max_rows,
         p.graph_min_fraction,
@@ -306,8 +306,19 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         p.upper_ef,
         p.task_upper_ef,
         if p.int8_walk { " int8" } else { "" },
-        if p.parallel_walks { " parallel" } else { "" },
+        if p.prefetch { " prefetch" } else { "" },
+        if p.entry_table { " table" } else { "" },
+        match (p.parallel_walks, p.inline_walks) {
+            (true, true) => " parallel inline",
+            (true, false) => " parallel",
+            _ => "",
+        },
         p.refine_tasks,
+        if p.refine_seeded { " seeded" } else { "" },
+        if p.refine_ahead { " ahead" } else { "" },
+        p.refine_ef,
+        p.probe_ef,
+        if p.entry_table { format!(" table {}/{}", p.table_stride, p.table_max) } else { String::new() },
     )
 }
 

@@ -1,14 +1,14 @@
 //! The in-memory index: unit vectors (owned or memory-mapped), entry ids, per-task row lists, the HNSW
 //! graph, task-text embeddings; and the planned search over them.
 
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::exact::{Scored, TopK, dot, normalize, scan_rows};
 use crate::graph::{self, Graph, GraphParams};
 use crate::links::Links;
+use crate::par;
 use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
-use crate::quant::QuantMatrix;
+use crate::quant::{QuantMatrix, prefetch_bytes};
 use crate::tasks::TaskFilter;
 use crate::{IndexError, Result};
 
@@ -127,24 +127,57 @@ impl Index {
 
     /// Re-copies the links of every graph (after a build, an insert or a load).
     pub(crate) fn refresh_links(&mut self) {
-        self.links = Links::of(&self.graph);
-        self.task_links = self.task_graphs.iter().map(|g| g.as_ref().map(Links::of)).collect();
         self.quant = QuantMatrix::of(self.vectors.as_slice(), self.dim);
+        let with_table = |g: &Graph| {
+            let mut links = Links::of(g);
+            links.attach_table(&self.quant);
+            links
+        };
+        let task_links = self.task_graphs.iter().map(|g| g.as_ref().map(with_table)).collect();
+        self.links = with_table(&self.graph);
+        self.task_links = task_links;
     }
 
     /// The `ef` best rows of one graph walk, best first, with exact similarities: ranked by the int8 codes
     /// and re-scored in f32 when the planner says so, else scored in f32 throughout.
-    fn walk(&self, links: &Links, q: &[f32], ef: usize, upper_ef: usize) -> Vec<Scored> {
+    /// `seeds`: rows known to be near `q` that start the walk on layer 0 (see [`Links::search_by`]).
+    /// Returns the rows and how many rows the walk scored.
+    fn walk(&self, links: &Links, q: &[f32], seeds: &[u32], ef: usize, upper_ef: usize) -> (Vec<Scored>, u32) {
+        let on = self.planner.prefetch;
+        let prefetch_f32 = |r: u32| {
+            if on {
+                prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
+            }
+        };
         if !self.planner.int8_walk {
-            return links.search_by(|r| dot(self.vector(r), q), ef, upper_ef);
+            return links.search_by(|r| dot(self.vector(r), q), prefetch_f32, seeds, ef, upper_ef);
         }
         let qq = self.quant.query(q);
-        let mut found = links.search_by(|r| self.quant.sim(r, &qq), ef, upper_ef);
-        for s in &mut found {
-            s.sim = dot(self.vector(s.row), q);
+        let prefetch_i8 = |r: u32| {
+            if on {
+                self.quant.prefetch(r)
+            }
+        };
+        // Seeds none of which is in this graph count as none (a walk then starts from the entry table).
+        let seeds = if seeds.iter().any(|&r| links.has_row(r)) { seeds } else { &[] };
+        let table_seeds;
+        let seeds = if seeds.is_empty() && self.planner.entry_table {
+            table_seeds = links.entry_rows(&qq, self.planner.table_rows(links.len()), upper_ef);
+            &table_seeds[..]
+        } else {
+            seeds
+        };
+        let (mut found, scored) = links.search_by(|r| self.quant.sim(r, &qq), prefetch_i8, seeds, ef, upper_ef);
+        // Re-scoring reads one f32 row per result: keep the next two loading meanwhile.
+        found.iter().take(2).for_each(|s| prefetch_f32(s.row));
+        for i in 0..found.len() {
+            if let Some(ahead) = found.get(i + 2) {
+                prefetch_f32(ahead.row);
+            }
+            found[i].sim = dot(self.vector(found[i].row), q);
         }
         found.sort_unstable_by(|a, b| b.cmp(a));
-        found
+        (found, scored)
     }
 
     /// Inserts rows from `start` on into their tasks' graphs, building the graph of a task that has just
@@ -317,7 +350,8 @@ impl Index {
         let allowed_rows: usize = lists().map(<[u32]>::len).sum();
         let want = k.min(allowed_rows);
         let plan = choose(&self.planner, allowed_rows, self.len(), force);
-        let mut stats = SearchStats { plan, allowed_rows, ef: 0, graph_tries: 0, exact_fallback: false };
+        let mut stats =
+            SearchStats { plan, allowed_rows, ef: 0, graph_tries: 0, rows_scored: 0, exact_fallback: false };
         if want == 0 {
             return (Vec::new(), stats);
         }
@@ -329,9 +363,9 @@ impl Index {
                 }
                 stats.exact_fallback = true;
                 tracing::debug!(want, "global graph returned too few allowed rows: task graphs");
-                (self.search_task_graphs(q, task_ids, k, &mut stats), stats)
+                (self.search_task_graphs(q, task_ids, &[], k, &mut stats), stats)
             }
-            Plan::TaskGraphs => (self.search_task_graphs(q, task_ids, k, &mut stats), stats),
+            Plan::TaskGraphs => (self.search_task_graphs(q, task_ids, &[], k, &mut stats), stats),
         }
     }
 
@@ -353,15 +387,51 @@ impl Index {
             mask[t as usize] = true;
         }
         let mut ef = self.planner.ef.max(k);
+        // The entry table is scanned once for every try.
+        let table_seeds = if self.planner.int8_walk && self.planner.entry_table {
+            let qq = self.quant.query(q);
+            self.links.entry_rows(&qq, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
+        } else {
+            Vec::new()
+        };
+        // Refine ahead: the tasks of the table's best rows are (nearly always) those of the global walk's top
+        // k, so their walks run beside the global walk on the other core instead of after it.
+        let mut ahead: Vec<u32> = Vec::new();
+        if self.planner.refine_ahead && self.planner.parallel_walks {
+            for &r in &table_seeds {
+                let t = self.row_task[r as usize];
+                if ahead.len() < self.planner.refine_tasks && mask[t as usize] && !ahead.contains(&t) {
+                    ahead.push(t);
+                }
+            }
+            ahead.sort_unstable();
+        }
+        let mut refined: Option<Vec<Scored>> = None;
         loop {
             stats.graph_tries += 1;
             let wide = ((ef as f64 / fraction).ceil() as usize).clamp(ef, self.planner.ef_max.max(ef));
-            stats.ef = wide;
-            let mut found = self.walk(&self.links, q, wide, self.planner.upper_ef);
+            stats.ef = stats.ef.max(wide);
+            let global = || self.walk(&self.links, q, &table_seeds, wide, self.planner.upper_ef);
+            let (mut found, scored) = if !ahead.is_empty() && refined.is_none() {
+                let mut side = SearchStats { rows_scored: 0, graph_tries: 0, ef: 0, ..*stats };
+                let (walked, side_found) =
+                    rayon::join(global, || self.search_task_graphs(q, &ahead, &table_seeds, k, &mut side));
+                stats.graph_tries += side.graph_tries;
+                stats.rows_scored += side.rows_scored;
+                stats.exact_fallback |= side.exact_fallback;
+                refined = Some(side_found);
+                walked
+            } else {
+                global()
+            };
+            stats.rows_scored += u64::from(scored);
             found.retain(|s| mask[self.row_task[s.row as usize] as usize]);
-            found.truncate(k);
             if found.len() >= want {
-                return Some(self.refine(q, found, k, stats));
+                let (done, refined) = match refined {
+                    Some(r) => (ahead, r),
+                    None => (Vec::new(), Vec::new()),
+                };
+                return Some(self.refine(q, found, k, &done, refined, stats));
             }
             if wide >= self.planner.ef_max {
                 return None;
@@ -373,7 +443,20 @@ impl Index {
     /// The global graph's top k merged with the top k of the own graphs (or scans) of the first
     /// `refine_tasks` tasks among them: at 1M rows the global graph misses parts of a cluster that the
     /// smaller task graphs reach (docs/BENCHMARKS.md, Index).
-    fn refine(&self, q: &[f32], found: Vec<Scored>, k: usize, stats: &mut SearchStats) -> Vec<Scored> {
+    /// `found` is the whole (allowed) beam, best first; with `refine_seeded` its rows seed the task walks.
+    /// Tasks in `done` were walked ahead (their results `refined`); only the others are walked here.
+    fn refine(
+        &self,
+        q: &[f32],
+        mut found: Vec<Scored>,
+        k: usize,
+        done: &[u32],
+        refined: Vec<Scored>,
+        stats: &mut SearchStats,
+    ) -> Vec<Scored> {
+        let seeds: Vec<u32> =
+            if self.planner.refine_seeded { found.iter().map(|s| s.row).collect() } else { Vec::new() };
+        found.truncate(k);
         let mut tasks: Vec<u32> = Vec::new();
         for s in &found {
             let t = self.row_task[s.row as usize];
@@ -381,12 +464,13 @@ impl Index {
                 tasks.push(t);
             }
         }
-        if tasks.is_empty() {
-            return found;
-        }
+        tasks.retain(|t| !done.contains(t));
         tasks.sort_unstable();
         let mut merged = found;
-        merged.extend(self.search_task_graphs(q, &tasks, k, stats));
+        merged.extend(refined);
+        if !tasks.is_empty() {
+            merged.extend(self.search_task_graphs(q, &tasks, &seeds, k, stats));
+        }
         // A row found by both carries the same exact similarity, so duplicates end up side by side.
         merged.sort_unstable_by(|a, b| b.cmp(a));
         merged.dedup_by_key(|s| s.row);
@@ -397,7 +481,15 @@ impl Index {
     /// Each allowed task's own graph (unfiltered walks), exact scans of the allowed tasks without one (or
     /// small enough to scan, or whose graph came up short at `ef_max`), merged. With `parallel_walks` the
     /// walks and the scan run on rayon's pool (each is independent; the merge is the same).
-    fn search_task_graphs(&self, q: &[f32], task_ids: &[u32], k: usize, stats: &mut SearchStats) -> Vec<Scored> {
+    /// `seeds` (sorted or not) start each walk on layer 0 where they are nodes of its graph.
+    fn search_task_graphs(
+        &self,
+        q: &[f32],
+        task_ids: &[u32],
+        seeds: &[u32],
+        k: usize,
+        stats: &mut SearchStats,
+    ) -> Vec<Scored> {
         let mut small: Vec<&[u32]> = Vec::new();
         let mut graphs: Vec<(u32, &Links)> = Vec::new();
         for &t in task_ids {
@@ -409,47 +501,100 @@ impl Index {
             }
         }
         let scan = || scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k);
-        let walk = |&(t, links): &(u32, &Links)| self.walk_task(t, links, q, k);
-        // Worth a thread hop only with two or more pieces of work (walks, or a walk and the scan).
-        let pieces = graphs.len() + usize::from(!small.is_empty());
-        let (walks, scanned): (Vec<TaskWalk>, Vec<Scored>) = if self.planner.parallel_walks && pieces > 1 {
-            rayon::join(|| graphs.par_iter().map(walk).collect(), scan)
-        } else {
-            (graphs.iter().map(walk).collect(), scan())
+        let parallel = self.planner.parallel_walks;
+        // Two phases when several graphs are walked: a narrow probe of each, then a full walk (from the
+        // probe's rows) only of the graphs that placed a row in the merged top k. Most allowed tasks hold
+        // none of the query's neighbours; a probe of one costs a fraction of a full walk. (Not in the
+        // refine step, whose tasks are already known to place rows.)
+        let probing = self.planner.probe_ef > 0 && graphs.len() > 1 && seeds.is_empty();
+        let first_ef = match (probing, seeds.is_empty()) {
+            (true, _) => self.planner.probe_ef,
+            (false, false) => self.planner.refine_ef,
+            (false, true) => self.planner.task_ef,
         };
-        let mut top = TopK::new(k);
-        scanned.into_iter().for_each(|s| top.push(s));
-        for w in walks {
+        // Pieces: one walk per graph, then the scan (when there are small tasks). Worth a thread hop only
+        // with two or more.
+        let pieces = graphs.len() + usize::from(!small.is_empty());
+        let piece = |i: usize| match graphs.get(i) {
+            Some(&(t, links)) => Piece::Walk(self.walk_task(t, links, q, seeds, first_ef, k)),
+            None => Piece::Scan(scan()),
+        };
+        let mut walks: Vec<TaskWalk> = Vec::with_capacity(graphs.len());
+        let mut merged: Vec<Scored> = Vec::new();
+        let done: Vec<Piece> = if parallel {
+            par::run_all(pieces, self.planner.inline_walks, piece)
+        } else {
+            (0..pieces).map(piece).collect()
+        };
+        for p in done {
+            match p {
+                Piece::Walk(w) => walks.push(w),
+                Piece::Scan(found) => merged.extend(found),
+            }
+        }
+        let mut note = |w: &TaskWalk, merged: &mut Vec<Scored>| {
             stats.graph_tries += w.tries;
+            stats.rows_scored += w.scored;
             stats.ef = stats.ef.max(w.ef);
             stats.exact_fallback |= w.fell_back;
-            w.found.into_iter().for_each(|s| top.push(s));
+            merged.extend_from_slice(&w.found);
+        };
+        walks.iter().for_each(|w| note(w, &mut merged));
+        if probing {
+            merged.sort_unstable_by(|a, b| b.cmp(a));
+            merged.truncate(k);
+            let placed: Vec<usize> = (0..graphs.len())
+                .filter(|&i| !walks[i].fell_back && merged.iter().any(|s| self.row_task[s.row as usize] == graphs[i].0))
+                .collect();
+            let full = |j: usize| {
+                let (t, links) = graphs[placed[j]];
+                let from: Vec<u32> = walks[placed[j]].found.iter().map(|s| s.row).collect();
+                self.walk_task(t, links, q, &from, self.planner.task_ef, k)
+            };
+            let again: Vec<TaskWalk> = if parallel {
+                par::run_all(placed.len(), self.planner.inline_walks, full)
+            } else {
+                (0..placed.len()).map(full).collect()
+            };
+            again.iter().for_each(|w| note(w, &mut merged));
         }
+        let mut top = TopK::new(k);
+        // A row found by several walks carries the same exact similarity: keep it once.
+        merged.sort_unstable_by(|a, b| b.cmp(a));
+        merged.dedup_by_key(|s| s.row);
+        merged.into_iter().for_each(|s| top.push(s));
         top.into_sorted()
     }
 
-    /// Task `t`'s graph walked with `ef` doubled until it returns min(k, rows) rows; an exact scan of the
+    /// Task `t`'s graph walked from `ef` (at least k), doubled until it returns min(k, rows) rows; an exact scan of the
     /// task when it still comes up short at `ef_max`.
-    fn walk_task(&self, t: u32, links: &Links, q: &[f32], k: usize) -> TaskWalk {
+    fn walk_task(&self, t: u32, links: &Links, q: &[f32], seeds: &[u32], ef: usize, k: usize) -> TaskWalk {
         let rows = self.task_rows[t as usize].as_slice();
         let want = k.min(rows.len());
-        let mut ef = self.planner.task_ef.max(k);
-        let mut tries = 0;
+        let mut ef = ef.max(k);
+        let (mut tries, mut scored) = (0, 0u64);
         loop {
             tries += 1;
-            let mut found = self.walk(links, q, ef, self.planner.task_upper_ef);
+            let (mut found, n) = self.walk(links, q, seeds, ef, self.planner.task_upper_ef);
+            scored += u64::from(n);
             found.truncate(k);
             if found.len() >= want {
-                return TaskWalk { found, tries, ef, fell_back: false };
+                return TaskWalk { found, tries, ef, scored, fell_back: false };
             }
             if ef >= self.planner.ef_max {
                 tracing::debug!(task = t, ef, found = found.len(), want, "task graph came up short: exact scan");
                 let found = scan_rows(self.vectors.as_slice(), self.dim, [rows], q, k);
-                return TaskWalk { found, tries, ef, fell_back: true };
+                return TaskWalk { found, tries, ef, scored, fell_back: true };
             }
             ef = (ef * 2).min(self.planner.ef_max);
         }
     }
+}
+
+/// One piece of the task-graphs plan's work.
+enum Piece {
+    Walk(TaskWalk),
+    Scan(Vec<Scored>),
 }
 
 /// What one task graph's walk returned.
@@ -457,5 +602,6 @@ struct TaskWalk {
     found: Vec<Scored>,
     tries: u32,
     ef: usize,
+    scored: u64,
     fell_back: bool,
 }

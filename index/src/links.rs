@@ -7,21 +7,60 @@
 
 use std::cell::RefCell;
 use std::cmp::Reverse;
-use std::collections::{BinaryHeap, HashMap};
+use std::collections::BinaryHeap;
 
 use crate::exact::{Scored, dot};
 use crate::graph::Graph;
+use crate::huge::HugeVec;
+use crate::quant::{QuantMatrix, QuantQuery, prefetch_bytes};
 
 /// The links of one graph; nodes are numbered 0.. in ascending row order.
 pub struct Links {
     /// Node → row of the index matrix.
     rows: Vec<u32>,
-    /// Layer 0 neighbours of node i: `nbrs0[offsets0[i]..offsets0[i + 1]]`.
-    offsets0: Vec<u32>,
-    nbrs0: Vec<u32>,
-    /// Layers 1..: node → neighbours (few nodes, so maps).
-    upper: Vec<HashMap<u32, Vec<u32>>>,
+    /// Whether node i is row i (a graph over every row): walks then skip the `rows` lookup.
+    identity: bool,
+    /// Layer 0 neighbours of node i: `nbrs0[i * width0..(i + 1) * width0]`, padded with `NONE`. A fixed
+    /// stride lets a walk compute (and prefetch) a list's address without first reading an offset.
+    width0: usize,
+    nbrs0: HugeVec<u32>,
+    /// Layers 1..: the few nodes of each, with their neighbours.
+    upper: Vec<UpperLayer>,
     entry: u32,
+    /// An evenly spaced sample of the rows with their int8 records back to back (see [`Links::entry_rows`]).
+    table: Option<(Vec<u32>, QuantMatrix)>,
+}
+
+/// Rows in a graph's entry table: a power of two, at most `ENTRY_TABLE_MAX` and at most the graph's rows.
+/// Walks scan a prefix of it (sized by the planner), and every prefix is spread evenly over the rows.
+pub const ENTRY_TABLE_MAX: usize = 4096;
+
+/// One upper layer as sorted nodes and their neighbour lists back to back (a binary search over a few
+/// thousand nodes stays in cache; a hash map per lookup hashed and chased a pointer per node).
+struct UpperLayer {
+    nodes: Vec<u32>,
+    offsets: Vec<u32>,
+    nbrs: Vec<u32>,
+}
+
+impl UpperLayer {
+    fn of(mut lists: Vec<(u32, Vec<u32>)>) -> UpperLayer {
+        lists.sort_unstable_by_key(|(n, _)| *n);
+        let mut layer = UpperLayer { nodes: Vec::new(), offsets: vec![0], nbrs: Vec::new() };
+        for (n, ids) in lists {
+            layer.nodes.push(n);
+            layer.nbrs.extend(ids);
+            layer.offsets.push(layer.nbrs.len() as u32);
+        }
+        layer
+    }
+
+    fn neighbours(&self, node: u32) -> &[u32] {
+        match self.nodes.binary_search(&node) {
+            Ok(i) => &self.nbrs[self.offsets[i] as usize..self.offsets[i + 1] as usize],
+            Err(_) => &[],
+        }
+    }
 }
 
 /// A candidate: similarity, node (ordered by similarity, then node, so heaps are deterministic).
@@ -43,8 +82,8 @@ impl PartialOrd for Cand {
 }
 
 thread_local! {
-    /// Per-thread visited stamps and the current stamp (one bump per search instead of clearing).
-    static VISITED: RefCell<(Vec<u32>, u32)> = const { RefCell::new((Vec::new(), 0)) };
+    /// Per-thread visited set, reused by every walk on that thread.
+    static VISITED: RefCell<Visited> = RefCell::new(Visited::default());
 }
 
 impl Links {
@@ -55,7 +94,7 @@ impl Links {
         rows.sort_unstable();
         let node = |row: usize| rows.binary_search(&(row as u32)).expect("a linked row is a point") as u32;
         let mut lists0: Vec<Vec<u32>> = vec![Vec::new(); rows.len()];
-        let mut upper: Vec<HashMap<u32, Vec<u32>>> = Vec::new();
+        let mut upper: Vec<Vec<(u32, Vec<u32>)>> = Vec::new();
         // The entry point: a point of the top level (the lowest node among them, to be deterministic).
         let mut best: Option<(usize, Reverse<u32>)> = None;
         for p in &points {
@@ -70,27 +109,73 @@ impl Links {
                     lists0[me as usize] = ids;
                 } else if l <= level {
                     if upper.len() < l {
-                        upper.resize_with(l, HashMap::new);
+                        upper.resize_with(l, Vec::new);
                     }
-                    upper[l - 1].insert(me, ids);
+                    upper[l - 1].push((me, ids));
                 }
             }
         }
-        let mut offsets0 = Vec::with_capacity(rows.len() + 1);
-        offsets0.push(0u32);
-        let mut nbrs0 = Vec::new();
-        for l in lists0 {
-            nbrs0.extend(l);
-            offsets0.push(nbrs0.len() as u32);
+        let width0 = lists0.iter().map(Vec::len).max().unwrap_or(0).max(1);
+        let mut nbrs0 = HugeVec::zeroed(rows.len() * width0);
+        nbrs0.fill(NONE);
+        for (i, l) in lists0.iter().enumerate() {
+            nbrs0[i * width0..i * width0 + l.len()].copy_from_slice(l);
         }
+        let identity = rows.iter().enumerate().all(|(i, &r)| i as u32 == r);
         let (top, Reverse(entry)) = best.unwrap_or((0, Reverse(0)));
         upper.truncate(top);
-        Links { rows, offsets0, nbrs0, upper, entry }
+        let upper = upper.into_iter().map(UpperLayer::of).collect();
+        Links { rows, identity, width0, nbrs0, upper, entry, table: None }
+    }
+
+    /// Copies the int8 records of a sample of this graph's rows from `quant` (the index's codes), for
+    /// [`Links::entry_rows`]. The sample is evenly spaced in row order, and ordered by the bit-reversal of its
+    /// position so that any prefix is evenly spaced too.
+    pub fn attach_table(&mut self, quant: &QuantMatrix) {
+        let n = self.rows.len();
+        if n == 0 {
+            self.table = None;
+            return;
+        }
+        let size = ENTRY_TABLE_MAX.min(n);
+        let size = if size.is_power_of_two() { size } else { size.next_power_of_two() / 2 };
+        let bits = size.trailing_zeros();
+        let rows: Vec<u32> = (0..size)
+            .map(|p| {
+                let i = if bits == 0 { 0 } else { (p as u32).reverse_bits() >> (32 - bits) } as usize;
+                self.rows[i * n / size]
+            })
+            .collect();
+        let codes = quant.subset(&rows);
+        self.table = Some((rows, codes));
+    }
+
+    /// The `count` rows most similar to the query (by int8 codes), best first, among the first
+    /// `table_rows` of the entry table: seeds for layer 0 that replace the descent through the upper layers.
+    /// A sequential scan of a sample reaches every cluster the sample covers; a descent follows a few paths
+    /// that can end in the wrong one. Empty without a table.
+    pub fn entry_rows(&self, q: &QuantQuery, table_rows: usize, count: usize) -> Vec<u32> {
+        let Some((rows, codes)) = &self.table else { return Vec::new() };
+        let m = table_rows.clamp(1, rows.len());
+        let mut scored: Vec<(f32, u32)> = (0..m).map(|i| (codes.sim(i as u32, q), rows[i])).collect();
+        let count = count.clamp(1, m);
+        scored.select_nth_unstable_by(count - 1, |a, b| b.0.total_cmp(&a.0));
+        scored.truncate(count);
+        scored.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
+        scored.into_iter().map(|(_, r)| r).collect()
     }
 
     /// Links of no graph.
     pub fn empty() -> Links {
-        Links { rows: Vec::new(), offsets0: vec![0], nbrs0: Vec::new(), upper: Vec::new(), entry: 0 }
+        Links {
+            rows: Vec::new(),
+            identity: true,
+            width0: 1,
+            nbrs0: HugeVec::zeroed(0),
+            upper: Vec::new(),
+            entry: 0,
+            table: None,
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -101,84 +186,172 @@ impl Links {
         self.rows.is_empty()
     }
 
+    /// Whether `row` is a node of this graph.
+    pub fn has_row(&self, row: u32) -> bool {
+        if self.identity { (row as usize) < self.rows.len() } else { self.rows.binary_search(&row).is_ok() }
+    }
+
     /// The `ef` best rows found for the unit `q` (best first, exact similarities), by the HNSW walk: a beam
     /// of width `UPPER_EF` down through the upper layers (not hnsw_rs's single greedy hop: on well separated
     /// clusters one path often ends in the wrong cluster), its results seeding a beam of width `ef` on layer 0.
     pub fn search(&self, vectors: &[f32], dim: usize, q: &[f32], ef: usize) -> Vec<Scored> {
-        self.search_by(|r| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q), ef, UPPER_EF)
+        let row = |r: u32| &vectors[r as usize * dim..(r as usize + 1) * dim];
+        self.search_by(|r| dot(row(r), q), |r| prefetch_bytes(bytemuck::cast_slice(row(r))), &[], ef, UPPER_EF).0
     }
 
-    /// [`Links::search`] ranking by `score(row)` (e.g. int8 similarities; the caller re-scores).
-    /// `upper_ef` is the beam width on the upper layers.
-    pub fn search_by(&self, score: impl Fn(u32) -> f32, ef: usize, upper_ef: usize) -> Vec<Scored> {
+    /// [`Links::search`] ranking by `score(row)` (e.g. int8 similarities; the caller re-scores);
+    /// `prefetch(row)` starts loading what `score(row)` will read. `upper_ef` is the beam width on the upper
+    /// layers. Rows of `seed_rows` that are nodes of this graph, when there are any, seed layer 0 directly
+    /// (rows already known to be near the query: the upper layers are skipped). Also returns how many rows
+    /// were scored (the walk's cost, independent of the machine).
+    pub fn search_by(
+        &self,
+        score: impl Fn(u32) -> f32,
+        prefetch: impl Fn(u32),
+        seed_rows: &[u32],
+        ef: usize,
+        upper_ef: usize,
+    ) -> (Vec<Scored>, u32) {
         if self.rows.is_empty() {
-            return Vec::new();
+            return (Vec::new(), 0);
         }
-        let sim = |node: u32| score(self.rows[node as usize]);
-        VISITED.with_borrow_mut(|(stamps, epoch)| {
-            if stamps.len() < self.rows.len() {
-                stamps.resize(self.rows.len(), 0);
+        let scored = std::cell::Cell::new(0u32);
+        let row_of = |node: u32| if self.identity { node } else { self.rows[node as usize] };
+        let sim = Walker {
+            score: |node: u32| {
+                scored.set(scored.get() + 1);
+                score(row_of(node))
+            },
+            prefetch: |node: u32| prefetch(row_of(node)),
+        };
+        VISITED.with_borrow_mut(|visited| {
+            visited.reserve(self.rows.len());
+            let mut seeds: Vec<Cand> = seed_rows
+                .iter()
+                .filter_map(|r| self.rows.binary_search(r).ok())
+                .map(|n| Cand((sim.score)(n as u32), n as u32))
+                .collect();
+            seeds.sort_unstable_by(|a, b| b.cmp(a));
+            seeds.dedup_by_key(|c| c.1);
+            let upper: &[UpperLayer] = if seeds.is_empty() { &self.upper } else { &[] };
+            if seeds.is_empty() {
+                seeds.push(Cand((sim.score)(self.entry), self.entry));
             }
-            let mut next_epoch = || {
-                *epoch = epoch.wrapping_add(1);
-                if *epoch == 0 {
-                    stamps.iter_mut().for_each(|s| *s = 0);
-                    *epoch = 1;
-                }
-                *epoch
-            };
-            let mut seeds = vec![Cand(sim(self.entry), self.entry)];
-            let mut epochs: Vec<u32> = (0..=self.upper.len()).map(|_| next_epoch()).collect();
-            for layer in self.upper.iter().rev() {
-                let e = epochs.pop().expect("one epoch per layer");
-                seeds =
-                    beam(&seeds, upper_ef.max(1), |n| layer.get(&n).map_or(&[][..], Vec::as_slice), stamps, e, &sim);
+            for layer in upper.iter().rev() {
+                seeds = beam(&seeds, upper_ef.max(1), |n| layer.neighbours(n), |_| {}, visited, &sim);
             }
-            let e = epochs.pop().expect("one epoch per layer");
-            let nbrs0 =
-                |n: u32| &self.nbrs0[self.offsets0[n as usize] as usize..self.offsets0[n as usize + 1] as usize];
-            beam(&seeds, ef.max(1), nbrs0, stamps, e, &sim)
-                .into_iter()
-                .map(|c| Scored { row: self.rows[c.1 as usize], sim: c.0 })
-                .collect()
+            let nbrs0 = |n: u32| &self.nbrs0[n as usize * self.width0..(n as usize + 1) * self.width0];
+            let found =
+                beam(&seeds, ef.max(1), nbrs0, |n| prefetch_bytes(bytemuck::cast_slice(nbrs0(n))), visited, &sim)
+                    .into_iter()
+                    .map(|c| Scored { row: row_of(c.1), sim: c.0 })
+                    .collect();
+            (found, scored.get())
         })
     }
 }
 
-/// Beam width on the global graph's upper layers.
+/// Padding of a layer-0 neighbour list.
+const NONE: u32 = u32::MAX;
+
+/// A visited set over a graph's nodes: a bit per node (at 1M nodes 125 KB, which stays in L2 cache where a
+/// u32 stamp per node did not), cleared word by word after each beam.
+#[derive(Default)]
+struct Visited {
+    bits: Vec<u64>,
+    touched: Vec<u32>,
+}
+
+impl Visited {
+    fn reserve(&mut self, nodes: usize) {
+        let words = nodes.div_ceil(64);
+        if self.bits.len() < words {
+            self.bits.resize(words, 0);
+        }
+    }
+
+    /// Marks `n`; true when it was not marked yet.
+    #[inline]
+    fn insert(&mut self, n: u32) -> bool {
+        let (w, b) = ((n >> 6) as usize, 1u64 << (n & 63));
+        let word = &mut self.bits[w];
+        if *word & b != 0 {
+            return false;
+        }
+        if *word == 0 {
+            self.touched.push(w as u32);
+        }
+        *word |= b;
+        true
+    }
+
+    fn clear(&mut self) {
+        for &w in &self.touched {
+            self.bits[w as usize] = 0;
+        }
+        self.touched.clear();
+    }
+}
+
+/// Seeds of a global-graph walk (from the entry table; without it, the beam width on the upper layers).
 /// 64, not 16: at 1M rows a 16-wide descent ends in the wrong cluster often enough to hold unfiltered
-/// recall@10 at 0.969 (64: 0.984, and 0.995 with `refine_tasks` 2; docs/BENCHMARKS.md, Index).
+/// recall@10 at 0.969 (64: 0.984; docs/BENCHMARKS.md, Index); with the entry table 32 seeds scored about
+/// as many rows as 64 at the same recall.
 pub const UPPER_EF: usize = 64;
 
-/// The best `ef` nodes (best first) of a best-first walk from `seeds` over `nbrs`; `stamps[n] == epoch`
-/// marks visited nodes.
-fn beam<'a>(
+/// How a walk scores a node and starts loading one.
+struct Walker<S, P> {
+    score: S,
+    prefetch: P,
+}
+
+/// Neighbours prefetched ahead of the one being scored: enough loads in flight to hide most of a cache
+/// miss behind the scoring of the rows before it, few enough not to evict them.
+const PREFETCH_AHEAD: usize = 4;
+
+/// The best `ef` nodes (best first) of a best-first walk from `seeds` over `nbrs` (lists end at `NONE`
+/// or their end); `prefetch_nbrs(n)` starts loading node n's list. `visited` is empty on entry and on return.
+fn beam<'a, S: Fn(u32) -> f32, P: Fn(u32)>(
     seeds: &[Cand],
     ef: usize,
     nbrs: impl Fn(u32) -> &'a [u32],
-    stamps: &mut [u32],
-    epoch: u32,
-    sim: &impl Fn(u32) -> f32,
+    prefetch_nbrs: impl Fn(u32),
+    visited: &mut Visited,
+    walker: &Walker<S, P>,
 ) -> Vec<Cand> {
     for s in seeds {
-        stamps[s.1 as usize] = epoch;
+        visited.insert(s.1);
     }
     let mut candidates: BinaryHeap<Cand> = seeds.iter().copied().collect();
     let mut results: BinaryHeap<Reverse<Cand>> = seeds.iter().copied().map(Reverse).collect();
     while results.len() > ef {
         results.pop();
     }
+    // The unvisited neighbours of the node being expanded (gathered first, so they can be prefetched).
+    let mut fresh: Vec<u32> = Vec::with_capacity(128);
     while let Some(c) = candidates.pop() {
         if results.len() >= ef && c < results.peek().expect("non-empty").0 {
             break;
         }
+        fresh.clear();
         for &nb in nbrs(c.1) {
-            let stamp = &mut stamps[nb as usize];
-            if *stamp == epoch {
-                continue;
+            if nb == NONE {
+                break;
             }
-            *stamp = epoch;
-            let s = Cand(sim(nb), nb);
+            if visited.insert(nb) {
+                fresh.push(nb);
+            }
+        }
+        // The next node to expand is likely the best candidate now: start loading its list.
+        if let Some(next) = candidates.peek() {
+            prefetch_nbrs(next.1);
+        }
+        fresh.iter().take(PREFETCH_AHEAD).for_each(|&nb| (walker.prefetch)(nb));
+        for (i, &nb) in fresh.iter().enumerate() {
+            if let Some(&ahead) = fresh.get(i + PREFETCH_AHEAD) {
+                (walker.prefetch)(ahead);
+            }
+            let s = Cand((walker.score)(nb), nb);
             if results.len() < ef || s > results.peek().expect("non-empty").0 {
                 candidates.push(s);
                 results.push(Reverse(s));
@@ -188,6 +361,7 @@ fn beam<'a>(
             }
         }
     }
+    visited.clear();
     let mut out: Vec<Cand> = results.into_iter().map(|Reverse(c)| c).collect();
     out.sort_unstable_by(|a, b| b.cmp(a));
     out
@@ -220,5 +394,62 @@ mod tests {
             hit += got[..5].iter().filter(|s| truth.iter().any(|t| t.row == s.row)).count();
         }
         assert!(hit as f64 / want as f64 >= 0.95, "recall {hit}/{want}");
+    }
+
+    fn sample_vectors(n: usize, dim: usize) -> Vec<f32> {
+        let mut vectors: Vec<f32> = (0..n * dim).map(|i| ((i * 7919) % 1009) as f32 / 1009.0 - 0.5).collect();
+        vectors.chunks_exact_mut(dim).for_each(|v| normalize(v, "v").unwrap());
+        vectors
+    }
+
+    #[test]
+    fn entry_table_prefixes_are_spread_and_its_best_rows_come_first() {
+        let (n, dim) = (600, 16);
+        let vectors = sample_vectors(n, dim);
+        let rows: Vec<u32> = (0..n as u32).collect();
+        let mut links = Links::of(&graph::build(&vectors, dim, &rows, GraphParams::default()));
+        let quant = QuantMatrix::of(&vectors, dim);
+        assert!(links.entry_rows(&quant.query(&vectors[..dim]), 8, 2).is_empty(), "no table yet");
+        links.attach_table(&quant);
+        let (table, _) = links.table.as_ref().unwrap();
+        assert_eq!(table.len(), 512, "the largest power of two within the rows");
+        // Bit-reversed order: the first four rows sit at 0, 1/2, 1/4, 3/4 of the rows.
+        assert_eq!(&table[..4], &[0, 300, 150, 450]);
+        let mut sorted = table.clone();
+        sorted.sort_unstable();
+        sorted.dedup();
+        assert_eq!(sorted.len(), 512, "no row twice");
+        // The best 5 of the first 64 table rows, by int8 similarity, best first.
+        let q = &vectors[77 * dim..78 * dim];
+        let qq = quant.query(q);
+        let got = links.entry_rows(&qq, 64, 5);
+        let mut want: Vec<(f32, u32)> = table[..64].iter().map(|&r| (quant.sim(r, &qq), r)).collect();
+        want.sort_by(|a, b| b.0.total_cmp(&a.0));
+        assert_eq!(got, want[..5].iter().map(|w| w.1).collect::<Vec<_>>());
+        assert_eq!(links.entry_rows(&qq, 10_000, 1_000).len(), 512, "clamped to the table");
+    }
+
+    #[test]
+    fn seeded_walks_start_from_the_seeds_and_ignore_foreign_rows() {
+        let (n, dim) = (600, 16);
+        let vectors = sample_vectors(n, dim);
+        let rows: Vec<u32> = (0..n as u32).filter(|r| r % 2 == 0).collect();
+        let links = Links::of(&graph::build(&vectors, dim, &rows, GraphParams::default()));
+        let q = &vectors[10 * dim..11 * dim];
+        let score = |r: u32| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q);
+        let truth = scan_rows(&vectors, dim, [rows.as_slice()], q, 5);
+        // Seeded with the true best row: the walk keeps it and scores fewer rows than a descent.
+        let (seeded, seeded_cost) = links.search_by(score, |_| {}, &[truth[0].row, 999_999], 32, 16);
+        let (descent, descent_cost) = links.search_by(score, |_| {}, &[], 32, 16);
+        assert_eq!(seeded[0].row, truth[0].row);
+        assert!(seeded.iter().all(|s| s.row % 2 == 0));
+        assert!(seeded_cost > 0 && seeded_cost < descent_cost, "{seeded_cost} vs {descent_cost}");
+        // Only rows outside the graph: they are ignored and the walk descends as without seeds.
+        let (foreign, foreign_cost) = links.search_by(score, |_| {}, &[1, 3], 32, 16);
+        assert_eq!(
+            foreign.iter().map(|s| s.row).collect::<Vec<_>>(),
+            descent.iter().map(|s| s.row).collect::<Vec<_>>()
+        );
+        assert_eq!(foreign_cost, descent_cost);
     }
 }

@@ -21,13 +21,40 @@ pub struct PlannerConfig {
     /// Graph walks rank candidates by int8 codes of the vectors (a quarter of the memory traffic) and
     /// re-score their results exactly; exact scans always use f32.
     pub int8_walk: bool,
+    /// Graph walks prefetch the rows of a node's neighbours a few ahead of scoring them (and re-scoring
+    /// prefetches its f32 rows), so their cache misses overlap.
+    pub prefetch: bool,
+    /// Parallel walks: the caller's thread takes part (a rayon scope in place, `par.rs`) instead of handing
+    /// every walk to the pool and waiting.
+    pub inline_walks: bool,
     /// Task-graphs plan: walk the task graphs (and scan the small tasks) in parallel on rayon's pool.
     pub parallel_walks: bool,
-    /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge.
+    /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge
+    /// (the refine step).
     pub refine_tasks: usize,
-    /// Beam width of the global graph's walks on its upper layers.
+    /// The refine step's task-graph walks start from the global graph's results of their task (on layer 0)
+    /// instead of descending from the task graph's entry point.
+    pub refine_seeded: bool,
+    /// With `parallel_walks` and the entry table: the refine walks of the tasks of the table's best rows run
+    /// beside the global walk (from the table's rows); a task of the global top k not guessed so is walked
+    /// after it, as without.
+    pub refine_ahead: bool,
+    /// First `ef` of the refine step's task-graph walks.
+    pub refine_ef: usize,
+    /// int8 walks start on layer 0 from the `upper_ef` (resp. `task_upper_ef`) rows of the graph's entry
+    /// table most similar to the query, instead of descending the upper layers with a beam that wide.
+    pub entry_table: bool,
+    /// Entry-table rows scanned by a walk of a graph of n rows: n / `table_stride`, within
+    /// [`table_min`, `table_max`] (and the table's size).
+    pub table_stride: usize,
+    pub table_min: usize,
+    pub table_max: usize,
+    /// Task-graphs plan over several graphs: first walk each at this `ef` (0: no probe), then walk at
+    /// `task_ef` only those that placed a row in the merged top k.
+    pub probe_ef: usize,
+    /// Global-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
     pub upper_ef: usize,
-    /// Beam width of task-graph walks on their upper layers.
+    /// Task-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
     pub task_upper_ef: usize,
     /// Sets of at least this fraction of the index go to the global graph (its beam widened by
     /// 1/fraction); smaller ones to the per-task graphs.
@@ -46,8 +73,20 @@ impl Default for PlannerConfig {
             exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             int8_walk: true,
+            prefetch: true,
             parallel_walks: true,
+            inline_walks: true,
             refine_tasks: DEFAULT_REFINE_TASKS,
+            refine_seeded: true,
+            refine_ef: DEFAULT_REFINE_EF,
+            // Measured at 1M rows unfiltered (docs/BENCHMARKS.md, Index): p50 1.2 vs 1.4 ms, but p99 2.7–3.1
+            // vs 2.0–2.1 ms (the goal is p99): waking a pool thread from the caller's costs the tail.
+            refine_ahead: false,
+            entry_table: true,
+            table_stride: 256,
+            table_min: 64,
+            table_max: 4096,
+            probe_ef: 16,
             upper_ef: crate::links::UPPER_EF,
             task_upper_ef: DEFAULT_TASK_UPPER_EF,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
@@ -61,25 +100,36 @@ impl Default for PlannerConfig {
 /// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
 /// ~0.3 ms; 10 000 rows cost 1.3–5.6 ms p50 at 1M (two machines), where the task graphs answer in 0.3–0.4 ms.
 pub const DEFAULT_EXACT_MAX_ROWS: usize = 3_000;
-/// Measured (docs/BENCHMARKS.md, Index): at 1M rows and 33% the post-filtered global graph gave recall@10
-/// 0.9975 at 6.1 ms p50 (ef 128), the task graphs 0.9985 at 2.4 ms (ef 64).
+/// Measured (docs/BENCHMARKS.md, Index, before the entry table and probes): at 1M rows and 33% the
+/// post-filtered global graph gave recall@10 0.9975 at 6.1 ms p50 (ef 128), the task graphs 0.9985 at 2.4 ms.
 pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
 /// Starting `ef` of a global-graph search (raised until k allowed rows are found). Measured at 1M rows
-/// (docs/BENCHMARKS.md, Index): unfiltered recall@10 0.984 at 128 and 0.9765 at 64 (0.995 / 0.988 with the
-/// refine step), so 64 would miss the 0.99 goal.
+/// (docs/BENCHMARKS.md, Index), entry table on: unfiltered recall@10 0.9925 at 128, 0.9935 at 64 only with
+/// a refine walk (and 0.9765 at 64 with the earlier descent), so 128 keeps a margin to the 0.99 goal.
 pub const DEFAULT_EF: usize = 128;
 
 /// Starting `ef` of a task-graph walk. Measured at 1M rows (docs/BENCHMARKS.md, Index): at 10% / 33%
 /// selectivity 64 gave recall@10 0.999 / 0.9985 at p99 1.27 / 2.42 ms, 128 gave 1.0 / 0.9995 at ~2 / ~5 ms.
 pub const DEFAULT_TASK_EF: usize = 64;
-/// Upper-layer beam of a task-graph walk: a task graph's few clusters are reached by a narrow beam (1M
-/// rows, 10%: recall 0.999 at 16 and at 64, p99 1.27 vs 1.60 ms), unlike the global graph's (`links::UPPER_EF`).
+/// Seeds from the entry table (or, without it, upper-layer beam) of a task-graph walk: a task graph's few
+/// clusters are reached from a few seeds (1M rows, 10%: recall 0.999 at 16 and at 64 with the descent;
+/// 8 seeds scored barely fewer rows than 16), unlike the global graph's (`links::UPPER_EF`).
 pub const DEFAULT_TASK_UPPER_EF: usize = 16;
 
-/// Measured (docs/BENCHMARKS.md, Index): at 1M rows the global graph alone reached unfiltered recall@10
-/// 0.984 (upper beam 64, ef 128); merging in the own graphs of the first 2 tasks among its top 10 gave 0.995,
-/// for ~2 ms more p50 on the 2026-12-17 machine (on the earlier, √d-noise data 4 tasks were no better than 2).
-pub const DEFAULT_REFINE_TASKS: usize = 2;
+/// Measured at 1M rows, unfiltered, entry table on (docs/BENCHMARKS.md, Index; two query sets): the global
+/// graph alone gave recall@10 0.9925 / 0.995; one seeded refine walk at ef 16 gave 1.0 for ~0.4 ms more
+/// p50, two at ef 64 the same recall for ~1 ms more.
+pub const DEFAULT_REFINE_TASKS: usize = 1;
+/// First `ef` of a refine walk: it starts from the global walk's rows of its task, so a narrow beam
+/// suffices (see `DEFAULT_REFINE_TASKS`: ef 16, 32 and 64 all gave recall@10 1.0 at 1M rows).
+pub const DEFAULT_REFINE_EF: usize = 16;
+
+impl PlannerConfig {
+    /// Entry-table rows a walk of a graph of `n` rows scans.
+    pub fn table_rows(&self, n: usize) -> usize {
+        (n / self.table_stride.max(1)).clamp(self.table_min.min(self.table_max), self.table_max)
+    }
+}
 
 /// Which path a search took.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -106,6 +156,9 @@ pub struct SearchStats {
     pub ef: usize,
     /// Graph searches run (tries of the global graph, or one per task graph and `ef`).
     pub graph_tries: u32,
+    /// Rows scored by graph walks (int8 or f32; entry-table scans and the f32 re-scoring not included):
+    /// the walks' cost, independent of the machine.
+    pub rows_scored: u64,
     /// A graph returned fewer than k allowed rows at `ef_max` and its fallback answered (global graph →
     /// task graphs; task graph → exact scan of that task).
     pub exact_fallback: bool,

@@ -2,11 +2,15 @@
 //! that reads a random row per neighbour moves a quarter of the memory. Walks rank candidates by these
 //! approximate similarities; their results are re-scored exactly in f32 before anyone sees them.
 
-/// Each row scaled so its largest |component| is 127, rounded; `scale[r]` undoes it.
+use crate::huge::HugeVec;
+
+/// Each row scaled so its largest |component| is 127, rounded, and followed by the f32 that undoes the
+/// scaling: one contiguous record per row, so scoring a row touches one run of cache lines, not two.
 pub struct QuantMatrix {
     dim: usize,
-    codes: Vec<i8>,
-    scale: Vec<f32>,
+    /// Bytes per row: `dim` codes, the scale (4 bytes), padding to a multiple of 4.
+    stride: usize,
+    bytes: HugeVec<u8>,
 }
 
 /// A query in the same code.
@@ -31,10 +35,52 @@ fn quantize(v: &[f32], out: &mut [i8]) -> f32 {
 impl QuantMatrix {
     /// Codes of every row of `vectors` (row-major, width `dim`).
     pub fn of(vectors: &[f32], dim: usize) -> QuantMatrix {
+        let stride = (dim + 4).next_multiple_of(4);
         let rows = vectors.len() / dim.max(1);
-        let mut codes = vec![0i8; rows * dim];
-        let scale = vectors.chunks_exact(dim).zip(codes.chunks_exact_mut(dim)).map(|(v, c)| quantize(v, c)).collect();
-        QuantMatrix { dim, codes, scale }
+        let mut bytes = HugeVec::zeroed(rows * stride);
+        let mut codes = vec![0i8; dim];
+        for (v, rec) in vectors.chunks_exact(dim.max(1)).zip(bytes.chunks_exact_mut(stride)) {
+            let scale = quantize(v, &mut codes);
+            rec[..dim].copy_from_slice(bytemuck::cast_slice(&codes));
+            rec[dim..dim + 4].copy_from_slice(&scale.to_le_bytes());
+        }
+        QuantMatrix { dim, stride, bytes }
+    }
+
+    fn record(&self, row: u32) -> &[u8] {
+        let s = row as usize * self.stride;
+        &self.bytes[s..s + self.stride]
+    }
+
+    /// A matrix of the records of `rows` (in that order), for sequential scans of a sample.
+    pub fn subset(&self, rows: &[u32]) -> QuantMatrix {
+        let mut bytes = Vec::with_capacity(rows.len() * self.stride);
+        rows.iter().for_each(|&r| bytes.extend_from_slice(self.record(r)));
+        QuantMatrix { dim: self.dim, stride: self.stride, bytes: HugeVec::from_slice(&bytes) }
+    }
+
+    /// Rows held.
+    pub fn len(&self) -> usize {
+        self.bytes.len() / self.stride
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.bytes.is_empty()
+    }
+
+    #[cfg(test)]
+    fn codes(&self, row: u32) -> &[i8] {
+        bytemuck::cast_slice(&self.record(row)[..self.dim])
+    }
+
+    /// Asks the CPU to start loading row `row` into cache (a walk issues this a few neighbours ahead of
+    /// scoring, so the loads of several rows overlap instead of queueing).
+    #[inline]
+    pub fn prefetch(&self, row: u32) {
+        let s = row as usize * self.stride;
+        if s + self.stride <= self.bytes.len() {
+            prefetch_bytes(&self.bytes[s..s + self.stride]);
+        }
     }
 
     pub fn query(&self, q: &[f32]) -> QuantQuery {
@@ -46,14 +92,35 @@ impl QuantMatrix {
     /// Approximate similarity of row `row` and the query.
     #[inline]
     pub fn sim(&self, row: u32, q: &QuantQuery) -> f32 {
-        let r = row as usize;
-        dot_i8(&self.codes[r * self.dim..(r + 1) * self.dim], &q.codes) as f32 * self.scale[r] * q.scale
+        let rec = self.record(row);
+        let scale = f32::from_le_bytes(rec[self.dim..self.dim + 4].try_into().expect("4 bytes"));
+        dot_i8(bytemuck::cast_slice(&rec[..self.dim]), &q.codes) as f32 * scale * q.scale
     }
 
     /// Bytes held.
     pub fn bytes(&self) -> usize {
-        self.codes.len() + 4 * self.scale.len()
+        self.bytes.len()
     }
+}
+
+/// Prefetches every cache line of `bytes` (a no-op off x86-64).
+#[inline]
+pub fn prefetch_bytes(bytes: &[u8]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_MM_HINT_T0, _mm_prefetch};
+        const LINE: usize = 64;
+        let (start, end) = (bytes.as_ptr() as usize, bytes.as_ptr() as usize + bytes.len());
+        let mut line = start & !(LINE - 1);
+        while line < end {
+            // SAFETY: prefetch is a hint; it never faults, and `line` lies within or just before `bytes`'s
+            // first cache line.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(line as *const i8) };
+            line += LINE;
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = bytes;
 }
 
 /// Integer dot product: AVX2 when the CPU has it (checked at run time), else portable.
@@ -106,7 +173,7 @@ mod tests {
         let q = &vectors[3 * dim..4 * dim];
         let qq = m.query(q);
         for r in 0..20u32 {
-            let codes = &m.codes[r as usize * dim..(r as usize + 1) * dim];
+            let codes = m.codes(r);
             let scalar: i32 = codes.iter().zip(&qq.codes).map(|(&x, &y)| i32::from(x) * i32::from(y)).sum();
             assert_eq!(dot_i8(codes, &qq.codes), scalar);
             let exact = dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q);

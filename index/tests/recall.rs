@@ -47,6 +47,27 @@ fn filtered_recall_and_count_at_several_selectivities() {
             ),
             (PlannerConfig::default(), Some(Plan::Graph)),
             (PlannerConfig { task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
+            // The walks without the entry table, probes, seeded refine or prefetch (descents from the top).
+            (
+                PlannerConfig {
+                    exact_max_rows: 100,
+                    task_exact_max_rows: 0,
+                    entry_table: false,
+                    probe_ef: 0,
+                    refine_seeded: false,
+                    prefetch: false,
+                    ..Default::default()
+                },
+                None,
+            ),
+            (PlannerConfig { entry_table: false, ..Default::default() }, Some(Plan::Graph)),
+            // Parallel walks handed wholly to rayon's pool (the caller not taking part).
+            (
+                PlannerConfig { inline_walks: false, task_exact_max_rows: 0, ..Default::default() },
+                Some(Plan::TaskGraphs),
+            ),
+            // Refine walks beside the global walk, of two tasks.
+            (PlannerConfig { refine_ahead: true, refine_tasks: 2, ..Default::default() }, Some(Plan::Graph)),
         ] {
             index.planner = planner;
             let (mut hit, mut want) = (0, 0);
@@ -88,6 +109,7 @@ fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
         refine_tasks: 0,
         upper_ef: 16,
         task_upper_ef: 16,
+        ..PlannerConfig::default()
     };
     let smallest = (0..index.tasks().len() as u32).min_by_key(|&t| index.tasks()[t as usize].rows).unwrap();
     let largest = (0..index.tasks().len() as u32).max_by_key(|&t| index.tasks()[t as usize].rows).unwrap();

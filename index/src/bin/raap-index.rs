@@ -201,12 +201,39 @@ struct PlannerArgs {
     /// Planner: walk graphs on int8 codes, re-scoring in f32 (list of true/false).
     #[arg(long, value_delimiter = ',')]
     int8_walk: Vec<bool>,
+    /// Planner: prefetch neighbours' rows during graph walks (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    prefetch: Vec<bool>,
+    /// Planner: the caller's thread takes part in parallel walks (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    inline_walks: Vec<bool>,
     /// Planner: walk task graphs in parallel (list of true/false).
     #[arg(long, value_delimiter = ',')]
     parallel_walks: Vec<bool>,
     /// Planner: tasks of the global graph's top k whose own graphs are walked too (list).
     #[arg(long, value_delimiter = ',')]
     refine_tasks: Vec<usize>,
+    /// Planner: refine walks start from the global graph's results (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    refine_seeded: Vec<bool>,
+    /// Planner: int8 walks start from the entry table instead of the upper layers (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    entry_table: Vec<bool>,
+    /// Planner: ef of the task-graph probes, 0 for none (list).
+    #[arg(long, value_delimiter = ',')]
+    probe_ef: Vec<usize>,
+    /// Planner: first ef of the refine step's task-graph walks (list).
+    #[arg(long, value_delimiter = ',')]
+    refine_ef: Vec<usize>,
+    /// Planner: refine walks of the guessed tasks run beside the global walk (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    refine_ahead: Vec<bool>,
+    /// Planner: a walk scans n / this many entry-table rows of a graph of n rows (list).
+    #[arg(long, value_delimiter = ',')]
+    table_stride: Vec<usize>,
+    /// Planner: at most this many entry-table rows (list).
+    #[arg(long, value_delimiter = ',')]
+    table_max: Vec<usize>,
     /// Planner: beam width on the global graph's upper layers (list).
     #[arg(long, value_delimiter = ',')]
     upper_ef: Vec<usize>,
@@ -244,8 +271,17 @@ impl PlannerArgs {
         g = expand(g, &self.task_ef, |p, v| p.task_ef = v);
         g = expand(g, &self.graph_min_fraction, |p, v| p.graph_min_fraction = v);
         g = expand(g, &self.int8_walk, |p, v| p.int8_walk = v);
+        g = expand(g, &self.prefetch, |p, v| p.prefetch = v);
+        g = expand(g, &self.inline_walks, |p, v| p.inline_walks = v);
         g = expand(g, &self.parallel_walks, |p, v| p.parallel_walks = v);
         g = expand(g, &self.refine_tasks, |p, v| p.refine_tasks = v);
+        g = expand(g, &self.refine_seeded, |p, v| p.refine_seeded = v);
+        g = expand(g, &self.entry_table, |p, v| p.entry_table = v);
+        g = expand(g, &self.probe_ef, |p, v| p.probe_ef = v);
+        g = expand(g, &self.refine_ef, |p, v| p.refine_ef = v);
+        g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
+        g = expand(g, &self.table_stride, |p, v| p.table_stride = v);
+        g = expand(g, &self.table_max, |p, v| p.table_max = v);
         g = expand(g, &self.upper_ef, |p, v| p.upper_ef = v);
         expand(g, &self.task_upper_ef, |p, v| p.task_upper_ef = v)
     }
