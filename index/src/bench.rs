@@ -307,7 +307,12 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         p.task_upper_ef,
         if p.int8_walk { " int8" } else { "" },
         if p.prefetch { " prefetch" } else { "" },
-        if p.entry_table { " table" } else { "" },
+        match (p.entry_table, p.task_entry_table) {
+            (true, true) => " table+tasks",
+            (true, false) => " table",
+            (false, true) => " task table",
+            (false, false) => "",
+        },
         match (p.parallel_walks, p.inline_walks) {
             (true, true) => " parallel inline",
             (true, false) => " parallel",
@@ -318,7 +323,11 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         if p.refine_ahead { " ahead" } else { "" },
         p.refine_ef,
         p.probe_ef,
-        if p.entry_table { format!(" table {}/{}", p.table_stride, p.table_max) } else { String::new() },
+        if p.entry_table || p.task_entry_table {
+            format!(" table {}/{}", p.table_stride, p.table_max)
+        } else {
+            String::new()
+        },
     )
 }
 

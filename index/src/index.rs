@@ -161,7 +161,9 @@ impl Index {
         // Seeds none of which is in this graph count as none (a walk then starts from the entry table).
         let seeds = if seeds.iter().any(|&r| links.has_row(r)) { seeds } else { &[] };
         let table_seeds;
-        let seeds = if seeds.is_empty() && self.planner.entry_table {
+        let tabled =
+            if std::ptr::eq(links, &self.links) { self.planner.entry_table } else { self.planner.task_entry_table };
+        let seeds = if seeds.is_empty() && tabled {
             table_seeds = links.entry_rows(&qq, self.planner.table_rows(links.len()), upper_ef);
             &table_seeds[..]
         } else {

@@ -41,9 +41,11 @@ pub struct PlannerConfig {
     pub refine_ahead: bool,
     /// First `ef` of the refine step's task-graph walks.
     pub refine_ef: usize,
-    /// int8 walks start on layer 0 from the `upper_ef` (resp. `task_upper_ef`) rows of the graph's entry
-    /// table most similar to the query, instead of descending the upper layers with a beam that wide.
+    /// int8 walks of the global graph start on layer 0 from the `upper_ef` rows of its entry table most
+    /// similar to the query, instead of descending the upper layers with a beam that wide.
     pub entry_table: bool,
+    /// The same for task-graph walks (`task_upper_ef` rows).
+    pub task_entry_table: bool,
     /// Entry-table rows scanned by a walk of a graph of n rows: n / `table_stride`, within
     /// [`table_min`, `table_max`] (and the table's size).
     pub table_stride: usize,
@@ -83,7 +85,12 @@ impl Default for PlannerConfig {
             // vs 2.0–2.1 ms (the goal is p99): waking a pool thread from the caller's costs the tail.
             refine_ahead: false,
             entry_table: true,
-            table_stride: 256,
+            // Measured at 1M rows (docs/BENCHMARKS.md, Index): no latency gain on task graphs (a task's few
+            // clusters are found by a 16-wide descent), while the scan costs up to 4 096 rows per walk.
+            task_entry_table: false,
+            // 4 096 rows from 64k rows up: at 1M a 2 048-row prefix gave unfiltered recall@10 0.9825, 3 906
+            // rows 0.9925; at 100k 390 rows gave 0.995 where the descent gave 1.0.
+            table_stride: 16,
             table_min: 64,
             table_max: 4096,
             probe_ef: 16,

@@ -61,6 +61,11 @@ fn filtered_recall_and_count_at_several_selectivities() {
                 None,
             ),
             (PlannerConfig { entry_table: false, ..Default::default() }, Some(Plan::Graph)),
+            // Task graphs from their entry tables.
+            (
+                PlannerConfig { task_entry_table: true, task_exact_max_rows: 0, table_stride: 4, ..Default::default() },
+                Some(Plan::TaskGraphs),
+            ),
             // Parallel walks handed wholly to rayon's pool (the caller not taking part).
             (
                 PlannerConfig { inline_walks: false, task_exact_max_rows: 0, ..Default::default() },

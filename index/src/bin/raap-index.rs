@@ -216,7 +216,10 @@ struct PlannerArgs {
     /// Planner: refine walks start from the global graph's results (list of true/false).
     #[arg(long, value_delimiter = ',')]
     refine_seeded: Vec<bool>,
-    /// Planner: int8 walks start from the entry table instead of the upper layers (list of true/false).
+    /// Planner: task-graph walks start from their entry table (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    task_entry_table: Vec<bool>,
+    /// Planner: global-graph walks start from the entry table instead of the upper layers (list of true/false).
     #[arg(long, value_delimiter = ',')]
     entry_table: Vec<bool>,
     /// Planner: ef of the task-graph probes, 0 for none (list).
@@ -277,6 +280,7 @@ impl PlannerArgs {
         g = expand(g, &self.refine_tasks, |p, v| p.refine_tasks = v);
         g = expand(g, &self.refine_seeded, |p, v| p.refine_seeded = v);
         g = expand(g, &self.entry_table, |p, v| p.entry_table = v);
+        g = expand(g, &self.task_entry_table, |p, v| p.task_entry_table = v);
         g = expand(g, &self.probe_ef, |p, v| p.probe_ef = v);
         g = expand(g, &self.refine_ef, |p, v| p.refine_ef = v);
         g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
