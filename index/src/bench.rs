@@ -297,7 +297,7 @@ fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, 
 /// A planner variant's row label: its settings.
 pub fn planner_label(p: &PlannerConfig) -> String {
     format!(
-        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{} refine {}{}{} ef {} probe {}{}",
+        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{}{} refine {}{}{}{} ef {} probe {}{}{}",
         p.exact_max_rows,
         p.task_exact_max_rows,
         p.graph_min_fraction,
@@ -306,6 +306,11 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         p.upper_ef,
         p.task_upper_ef,
         if p.int8_walk { " int8" } else { "" },
+        match (p.int8_walk, p.rescore) {
+            (true, 0) => String::new(),
+            (true, r) => format!(" rescore {r}"),
+            (false, _) => String::new(),
+        },
         if p.prefetch { " prefetch" } else { "" },
         match (p.entry_table, p.task_entry_table) {
             (true, true) => " table+tasks",
@@ -321,8 +326,10 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         p.refine_tasks,
         if p.refine_seeded { " seeded" } else { "" },
         if p.refine_ahead { " ahead" } else { "" },
+        if p.refine_int8_scan { " int8 scan" } else { "" },
         p.refine_ef,
         p.probe_ef,
+        if p.probe_from_table { " from table" } else { "" },
         if p.entry_table || p.task_entry_table {
             format!(" table {}/{}", p.table_stride, p.table_max)
         } else {

@@ -69,6 +69,10 @@ pub struct Index {
     pub(crate) ids: Vec<String>,
     pub(crate) row_task: Vec<u32>,
     pub(crate) task_rows: Vec<Vec<u32>>,
+    /// Position of each row in its task's row list (its node in the task's graph; made with the links).
+    pub(crate) row_pos: Vec<u32>,
+    /// Task of each entry of the global graph's entry table, in table order (made with the links).
+    pub(crate) table_tasks: Vec<u32>,
     /// The global graph over every row (for dense filters).
     pub(crate) graph: Graph,
     /// Each task's own graph, for tasks of more than `params.task_graph_min_rows` rows (sparse filters).
@@ -97,6 +101,8 @@ impl Index {
             ids: Vec::new(),
             row_task: Vec::new(),
             task_rows: Vec::new(),
+            row_pos: Vec::new(),
+            table_tasks: Vec::new(),
             graph: graph::build(&[], dim, &[], params),
             task_graphs: Vec::new(),
             links: Links::empty(),
@@ -128,6 +134,10 @@ impl Index {
     /// Re-copies the links of every graph (after a build, an insert or a load).
     pub(crate) fn refresh_links(&mut self) {
         self.quant = QuantMatrix::of(self.vectors.as_slice(), self.dim);
+        self.row_pos = vec![0; self.row_task.len()];
+        for rows in &self.task_rows {
+            rows.iter().enumerate().for_each(|(i, &r)| self.row_pos[r as usize] = i as u32);
+        }
         let with_table = |g: &Graph| {
             let mut links = Links::of(g);
             links.attach_table(&self.quant);
@@ -136,20 +146,23 @@ impl Index {
         let task_links = self.task_graphs.iter().map(|g| g.as_ref().map(with_table)).collect();
         self.links = with_table(&self.graph);
         self.task_links = task_links;
+        self.table_tasks =
+            self.links.table_nodes().iter().map(|&n| self.row_task[self.links.row_of(n) as usize]).collect();
     }
 
-    /// The `ef` best rows of one graph walk, best first, with exact similarities: ranked by the int8 codes
-    /// and re-scored in f32 when the planner says so, else scored in f32 throughout.
-    /// `seeds`: rows known to be near `q` that start the walk on layer 0 (see [`Links::search_by`]).
+    /// The `ef` best rows of one graph walk, best first: ranked by the int8 codes (approximate similarities;
+    /// see [`Index::rescore`]) when the planner says so, else scored exactly in f32 throughout.
+    /// `seeds`: nodes of `links` near `q` that start the walk on layer 0 (see [`Links::search_by`]; from
+    /// [`Index::seed_nodes`]); without them an int8 walk starts from the entry table where it has one.
     /// Returns the rows and how many rows the walk scored.
     fn walk(&self, links: &Links, q: &[f32], seeds: &[u32], ef: usize, upper_ef: usize) -> (Vec<Scored>, u32) {
         let on = self.planner.prefetch;
-        let prefetch_f32 = |r: u32| {
-            if on {
-                prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
-            }
-        };
         if !self.planner.int8_walk {
+            let prefetch_f32 = |r: u32| {
+                if on {
+                    prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
+                }
+            };
             return links.search_by(|r| dot(self.vector(r), q), prefetch_f32, seeds, ef, upper_ef);
         }
         let qq = self.quant.query(q);
@@ -158,19 +171,33 @@ impl Index {
                 self.quant.prefetch(r)
             }
         };
-        // Seeds none of which is in this graph count as none (a walk then starts from the entry table).
-        let seeds = if seeds.iter().any(|&r| links.has_row(r)) { seeds } else { &[] };
         let table_seeds;
         let tabled =
             if std::ptr::eq(links, &self.links) { self.planner.entry_table } else { self.planner.task_entry_table };
         let seeds = if seeds.is_empty() && tabled {
-            table_seeds = links.entry_rows(&qq, self.planner.table_rows(links.len()), upper_ef);
+            table_seeds = links.entry_nodes(&qq, self.planner.table_rows(links.len()), upper_ef);
             &table_seeds[..]
         } else {
             seeds
         };
-        let (mut found, scored) = links.search_by(|r| self.quant.sim(r, &qq), prefetch_i8, seeds, ef, upper_ef);
-        // Re-scoring reads one f32 row per result: keep the next two loading meanwhile.
+        links.search_by(|r| self.quant.sim(r, &qq), prefetch_i8, seeds, ef, upper_ef)
+    }
+
+    /// Rows of a walk's results re-scored exactly in f32: int8 walks rank by approximate similarities, so
+    /// the first `keep` of `found` (best first by those) are re-scored, re-sorted and kept; the rest are
+    /// dropped, so every row returned carries its exact similarity. f32 walks are exact already.
+    fn rescore(&self, q: &[f32], found: &mut Vec<Scored>, keep: usize) {
+        found.truncate(keep);
+        if !self.planner.int8_walk {
+            return;
+        }
+        let on = self.planner.prefetch;
+        let prefetch_f32 = |r: u32| {
+            if on {
+                prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
+            }
+        };
+        // One f32 row per result (24 cache lines at 384-d): keep the next two loading meanwhile.
         found.iter().take(2).for_each(|s| prefetch_f32(s.row));
         for i in 0..found.len() {
             if let Some(ahead) = found.get(i + 2) {
@@ -179,7 +206,47 @@ impl Index {
             found[i].sim = dot(self.vector(found[i].row), q);
         }
         found.sort_unstable_by(|a, b| b.cmp(a));
-        (found, scored)
+    }
+
+    /// The top k of the rows of `lists` by an int8 scan (rows prefetched a few ahead), its best
+    /// `rescore_rows(k)` re-scored in f32: a quarter of an exact scan's bytes, for the refine step (an
+    /// exact scan of a 3 000-row task took longer than the global walk it refines: docs/BENCHMARKS.md).
+    fn scan_int8(&self, q: &[f32], lists: &[&[u32]], k: usize) -> Vec<Scored> {
+        let qq = self.quant.query(q);
+        let total: usize = lists.iter().map(|l| l.len()).sum();
+        let mut top = TopK::new(self.rescore_rows(k).min(total));
+        for rows in lists {
+            rows.iter().take(PREFETCH_SCAN).for_each(|&r| self.quant.prefetch(r));
+            for (i, &r) in rows.iter().enumerate() {
+                if let Some(&ahead) = rows.get(i + PREFETCH_SCAN) {
+                    self.quant.prefetch(ahead);
+                }
+                top.push(Scored { row: r, sim: self.quant.sim(r, &qq) });
+            }
+        }
+        let mut found = top.into_sorted();
+        self.rescore(q, &mut found, usize::MAX);
+        found.truncate(k);
+        found
+    }
+
+    /// Rows an int8 walk re-scores for a top k (`PlannerConfig::rescore`).
+    fn rescore_rows(&self, k: usize) -> usize {
+        match self.planner.rescore {
+            0 => usize::MAX,
+            r => r.max(k),
+        }
+    }
+
+    /// The nodes of task `t`'s graph `links` among `rows` (rows of other tasks dropped): a row's node is its
+    /// position in the task's row list when the graph holds every row of the task (`row_pos`, one read),
+    /// else a binary search over the graph's rows.
+    fn seed_nodes(&self, links: &Links, t: u32, rows: &[u32]) -> Vec<u32> {
+        if links.len() == self.task_rows[t as usize].len() {
+            rows.iter().filter(|&&r| self.row_task[r as usize] == t).map(|&r| self.row_pos[r as usize]).collect()
+        } else {
+            rows.iter().filter_map(|&r| links.node_of(r)).collect()
+        }
     }
 
     /// Inserts rows from `start` on into their tasks' graphs, building the graph of a task that has just
@@ -365,9 +432,9 @@ impl Index {
                 }
                 stats.exact_fallback = true;
                 tracing::debug!(want, "global graph returned too few allowed rows: task graphs");
-                (self.search_task_graphs(q, task_ids, &[], k, &mut stats), stats)
+                (self.search_task_graphs(q, task_ids, &[], k, false, &mut stats), stats)
             }
-            Plan::TaskGraphs => (self.search_task_graphs(q, task_ids, &[], k, &mut stats), stats),
+            Plan::TaskGraphs => (self.search_task_graphs(q, task_ids, &[], k, false, &mut stats), stats),
         }
     }
 
@@ -392,15 +459,16 @@ impl Index {
         // The entry table is scanned once for every try.
         let table_seeds = if self.planner.int8_walk && self.planner.entry_table {
             let qq = self.quant.query(q);
-            self.links.entry_rows(&qq, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
+            self.links.entry_nodes(&qq, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
         } else {
             Vec::new()
         };
+        let table_rows: Vec<u32> = table_seeds.iter().map(|&n| self.links.row_of(n)).collect();
         // Refine ahead: the tasks of the table's best rows are (nearly always) those of the global walk's top
         // k, so their walks run beside the global walk on the other core instead of after it.
         let mut ahead: Vec<u32> = Vec::new();
         if self.planner.refine_ahead && self.planner.parallel_walks {
-            for &r in &table_seeds {
+            for &r in &table_rows {
                 let t = self.row_task[r as usize];
                 if ahead.len() < self.planner.refine_tasks && mask[t as usize] && !ahead.contains(&t) {
                     ahead.push(t);
@@ -417,7 +485,7 @@ impl Index {
             let (mut found, scored) = if !ahead.is_empty() && refined.is_none() {
                 let mut side = SearchStats { rows_scored: 0, graph_tries: 0, ef: 0, ..*stats };
                 let (walked, side_found) =
-                    rayon::join(global, || self.search_task_graphs(q, &ahead, &table_seeds, k, &mut side));
+                    rayon::join(global, || self.search_task_graphs(q, &ahead, &table_rows, k, true, &mut side));
                 stats.graph_tries += side.graph_tries;
                 stats.rows_scored += side.rows_scored;
                 stats.exact_fallback |= side.exact_fallback;
@@ -433,7 +501,11 @@ impl Index {
                     Some(r) => (ahead, r),
                     None => (Vec::new(), Vec::new()),
                 };
-                return Some(self.refine(q, found, k, &done, refined, stats));
+                // The whole allowed beam seeds the refine walks; only its best rows are re-scored.
+                let seeds: Vec<u32> =
+                    if self.planner.refine_seeded { found.iter().map(|s| s.row).collect() } else { Vec::new() };
+                self.rescore(q, &mut found, self.rescore_rows(k));
+                return Some(self.refine(q, found, &seeds, k, &done, refined, stats));
             }
             if wide >= self.planner.ef_max {
                 return None;
@@ -445,19 +517,20 @@ impl Index {
     /// The global graph's top k merged with the top k of the own graphs (or scans) of the first
     /// `refine_tasks` tasks among them: at 1M rows the global graph misses parts of a cluster that the
     /// smaller task graphs reach (docs/BENCHMARKS.md, Index).
-    /// `found` is the whole (allowed) beam, best first; with `refine_seeded` its rows seed the task walks.
+    /// `found`: the global graph's best allowed rows, best first (exact similarities); `seeds` start the
+    /// task walks (the whole allowed beam with `refine_seeded`, else none).
     /// Tasks in `done` were walked ahead (their results `refined`); only the others are walked here.
+    #[allow(clippy::too_many_arguments)] // one call site; the pieces are the global walk's state
     fn refine(
         &self,
         q: &[f32],
         mut found: Vec<Scored>,
+        seeds: &[u32],
         k: usize,
         done: &[u32],
         refined: Vec<Scored>,
         stats: &mut SearchStats,
     ) -> Vec<Scored> {
-        let seeds: Vec<u32> =
-            if self.planner.refine_seeded { found.iter().map(|s| s.row).collect() } else { Vec::new() };
         found.truncate(k);
         let mut tasks: Vec<u32> = Vec::new();
         for s in &found {
@@ -471,7 +544,7 @@ impl Index {
         let mut merged = found;
         merged.extend(refined);
         if !tasks.is_empty() {
-            merged.extend(self.search_task_graphs(q, &tasks, &seeds, k, stats));
+            merged.extend(self.search_task_graphs(q, &tasks, seeds, k, true, stats));
         }
         // A row found by both carries the same exact similarity, so duplicates end up side by side.
         merged.sort_unstable_by(|a, b| b.cmp(a));
@@ -484,25 +557,35 @@ impl Index {
     /// small enough to scan, or whose graph came up short at `ef_max`), merged. With `parallel_walks` the
     /// walks and the scan run on rayon's pool (each is independent; the merge is the same).
     /// `seeds` (sorted or not) start each walk on layer 0 where they are nodes of its graph.
+    /// `refining` (the refine step, which improves an approximate answer): every task with a graph walks it,
+    /// and with `refine_int8_scan` the others are scanned by int8 codes (see [`Index::scan_int8`]).
     fn search_task_graphs(
         &self,
         q: &[f32],
         task_ids: &[u32],
         seeds: &[u32],
         k: usize,
+        refining: bool,
         stats: &mut SearchStats,
     ) -> Vec<Scored> {
         let mut small: Vec<&[u32]> = Vec::new();
         let mut graphs: Vec<(u32, &Links)> = Vec::new();
         for &t in task_ids {
             let rows = self.task_rows[t as usize].as_slice();
-            let graphed = rows.len() > self.planner.task_exact_max_rows;
+            let graphed = refining || rows.len() > self.planner.task_exact_max_rows;
             match self.task_links.get(t as usize).and_then(Option::as_ref).filter(|_| graphed) {
                 Some(links) => graphs.push((t, links)),
                 None => small.push(rows),
             }
         }
-        let scan = || scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k);
+        let int8_scan = refining && self.planner.refine_int8_scan && self.planner.int8_walk;
+        let scan = || {
+            if int8_scan {
+                self.scan_int8(q, &small, k)
+            } else {
+                scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k)
+            }
+        };
         let parallel = self.planner.parallel_walks;
         // Two phases when several graphs are walked: a narrow probe of each, then a full walk (from the
         // probe's rows) only of the graphs that placed a row in the merged top k. Most allowed tasks hold
@@ -514,11 +597,19 @@ impl Index {
             (false, false) => self.planner.refine_ef,
             (false, true) => self.planner.task_ef,
         };
+        let probe_seeds = if probing && self.planner.probe_from_table && self.planner.int8_walk {
+            self.probe_seeds(q, &graphs)
+        } else {
+            Vec::new()
+        };
         // Pieces: one walk per graph, then the scan (when there are small tasks). Worth a thread hop only
         // with two or more.
         let pieces = graphs.len() + usize::from(!small.is_empty());
         let piece = |i: usize| match graphs.get(i) {
-            Some(&(t, links)) => Piece::Walk(self.walk_task(t, links, q, seeds, first_ef, k)),
+            Some(&(t, links)) => {
+                let seeds = probe_seeds.get(i).map_or(seeds, Vec::as_slice);
+                Piece::Walk(self.walk_task(t, links, q, seeds, first_ef, k))
+            }
             None => Piece::Scan(scan()),
         };
         let mut walks: Vec<TaskWalk> = Vec::with_capacity(graphs.len());
@@ -568,17 +659,45 @@ impl Index {
         top.into_sorted()
     }
 
+    /// Seeds of the probes of `graphs`: the global entry table is scanned once and each graph gets the rows
+    /// of its task among it, best first (at most `task_upper_ef`), so its probe starts on layer 0 near the
+    /// query instead of descending its own upper layers (a graph with no row in the table descends).
+    fn probe_seeds(&self, q: &[f32], graphs: &[(u32, &Links)]) -> Vec<Vec<u32>> {
+        let qq = self.quant.query(q);
+        let rows = self.planner.table_rows(self.links.len());
+        let scored = self.links.table_scores(&qq, rows);
+        let mut slot = vec![usize::MAX; self.tasks.len()];
+        graphs.iter().enumerate().for_each(|(i, &(t, _))| slot[t as usize] = i);
+        let mut buckets: Vec<Vec<(f32, u32)>> = vec![Vec::new(); graphs.len()];
+        let nodes = self.links.table_nodes();
+        for &(sim, i) in &scored {
+            if let Some(b) = buckets.get_mut(slot[self.table_tasks[i as usize] as usize]) {
+                b.push((sim, self.links.row_of(nodes[i as usize])));
+            }
+        }
+        let keep = self.planner.task_upper_ef.max(1);
+        buckets
+            .into_iter()
+            .map(|mut b| {
+                b.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
+                b.into_iter().take(keep).map(|(_, r)| r).collect()
+            })
+            .collect()
+    }
+
     /// Task `t`'s graph walked from `ef` (at least k), doubled until it returns min(k, rows) rows; an exact scan of the
-    /// task when it still comes up short at `ef_max`.
+    /// task when it still comes up short at `ef_max`. `seeds`: rows (of any task) that may seed the walk.
     fn walk_task(&self, t: u32, links: &Links, q: &[f32], seeds: &[u32], ef: usize, k: usize) -> TaskWalk {
         let rows = self.task_rows[t as usize].as_slice();
         let want = k.min(rows.len());
         let mut ef = ef.max(k);
         let (mut tries, mut scored) = (0, 0u64);
+        let seeds = self.seed_nodes(links, t, seeds);
         loop {
             tries += 1;
-            let (mut found, n) = self.walk(links, q, seeds, ef, self.planner.task_upper_ef);
+            let (mut found, n) = self.walk(links, q, &seeds, ef, self.planner.task_upper_ef);
             scored += u64::from(n);
+            self.rescore(q, &mut found, self.rescore_rows(k));
             found.truncate(k);
             if found.len() >= want {
                 return TaskWalk { found, tries, ef, scored, fell_back: false };
@@ -593,6 +712,9 @@ impl Index {
     }
 }
 
+/// Rows an int8 scan prefetches ahead of the one it scores (as a walk does its neighbours).
+const PREFETCH_SCAN: usize = 4;
+
 /// One piece of the task-graphs plan's work.
 enum Piece {
     Walk(TaskWalk),
@@ -606,4 +728,78 @@ struct TaskWalk {
     ef: usize,
     scored: u64,
     fell_back: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::exact::scan_rows;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// 3 000 rows of 3 tasks in an interleaved order, task graphs from 100 rows.
+    fn small_index() -> Index {
+        let (n, dim) = (3_000, 32);
+        let mut rng = StdRng::seed_from_u64(7);
+        let vectors: Vec<f32> = (0..n * dim).map(|_| rng.random_range(-0.5f32..0.5)).collect();
+        let rows = NewRows {
+            ids: (0..n).map(|i| format!("e{i}")).collect(),
+            tasks: (0..n).map(|i| format!("task {}", (i * 7) % 3)).collect(),
+            vectors,
+        };
+        let params = GraphParams { task_graph_min_rows: 100, ..Default::default() };
+        Index::from_rows("m", dim, rows, params).unwrap()
+    }
+
+    #[test]
+    fn seed_nodes_map_rows_to_their_task_graph_nodes_and_drop_other_tasks() {
+        let index = small_index();
+        let all: Vec<u32> = (0..index.len() as u32).collect();
+        for t in 0..3u32 {
+            let links = index.task_links[t as usize].as_ref().expect("a graph per task");
+            let nodes = index.seed_nodes(links, t, &all);
+            assert_eq!(nodes.len(), index.task_rows_of(t).len(), "task {t}: its rows only");
+            let back: Vec<u32> = nodes.iter().map(|&n| links.row_of(n)).collect();
+            assert_eq!(back, index.task_rows_of(t), "task {t}: node i is the task's i-th row");
+            assert!(nodes.iter().all(|&n| links.node_of(links.row_of(n)) == Some(n)));
+        }
+    }
+
+    #[test]
+    fn probes_are_seeded_with_their_tasks_best_table_rows() {
+        let index = small_index();
+        let graphs: Vec<(u32, &Links)> =
+            (0..3u32).map(|t| (t, index.task_links[t as usize].as_ref().expect("a graph"))).collect();
+        let q = index.vector(42).to_vec();
+        let qq = index.quant.query(&q);
+        let seeds = index.probe_seeds(&q, &graphs[1..]);
+        assert_eq!(seeds.len(), 2, "one list per graph asked for");
+        let scanned = &index.links.table_nodes()[..index.planner.table_rows(index.len())];
+        for (s, t) in seeds.iter().zip(1u32..) {
+            assert!(!s.is_empty() && s.len() <= index.planner.task_upper_ef, "task {t}: {} seeds", s.len());
+            assert!(s.iter().all(|&r| index.row_task_of(r) == t), "task {t}: its own rows only");
+            let sims: Vec<f32> = s.iter().map(|&r| index.quant.sim(r, &qq)).collect();
+            assert!(sims.windows(2).all(|w| w[0] >= w[1]), "best first");
+            let mut theirs: Vec<f32> = scanned
+                .iter()
+                .map(|&n| index.links.row_of(n))
+                .filter(|&r| index.row_task_of(r) == t)
+                .map(|r| index.quant.sim(r, &qq))
+                .collect();
+            theirs.sort_by(|a, b| b.total_cmp(a));
+            assert_eq!(sims, theirs[..s.len()], "task {t}: the best of its scanned table rows");
+        }
+    }
+
+    #[test]
+    fn int8_scans_return_the_exact_top_k_with_exact_similarities() {
+        let index = small_index();
+        let lists: Vec<&[u32]> = (0..2).map(|t| index.task_rows_of(t)).collect();
+        for probe in [3u32, 500, 2_999] {
+            let q = index.vector(probe).to_vec();
+            let got = index.scan_int8(&q, &lists, 5);
+            let want = scan_rows(index.vectors.as_slice(), index.dim, lists.iter().copied(), &q, 5);
+            assert_eq!(got, want, "query row {probe}");
+        }
+    }
 }

@@ -27,13 +27,20 @@ pub struct Links {
     /// Layers 1..: the few nodes of each, with their neighbours.
     upper: Vec<UpperLayer>,
     entry: u32,
-    /// An evenly spaced sample of the rows with their int8 records back to back (see [`Links::entry_rows`]).
-    table: Option<(Vec<u32>, QuantMatrix)>,
+    /// An evenly spaced sample of the nodes with their rows' int8 records back to back (see
+    /// [`Links::entry_nodes`]).
+    table: Option<Table>,
 }
 
 /// Rows in a graph's entry table: a power of two, at most `ENTRY_TABLE_MAX` and at most the graph's rows.
 /// Walks scan a prefix of it (sized by the planner), and every prefix is spread evenly over the rows.
 pub const ENTRY_TABLE_MAX: usize = 4096;
+
+/// A graph's entry table: nodes and their rows' int8 records, in table order.
+struct Table {
+    nodes: Vec<u32>,
+    codes: QuantMatrix,
+}
 
 /// One upper layer as sorted nodes and their neighbour lists back to back (a binary search over a few
 /// thousand nodes stays in cache; a hash map per lookup hashed and chased a pointer per node).
@@ -140,29 +147,45 @@ impl Links {
         let size = ENTRY_TABLE_MAX.min(n);
         let size = if size.is_power_of_two() { size } else { size.next_power_of_two() / 2 };
         let bits = size.trailing_zeros();
-        let rows: Vec<u32> = (0..size)
+        let nodes: Vec<u32> = (0..size)
             .map(|p| {
                 let i = if bits == 0 { 0 } else { (p as u32).reverse_bits() >> (32 - bits) } as usize;
-                self.rows[i * n / size]
+                (i * n / size) as u32
             })
             .collect();
+        let rows: Vec<u32> = nodes.iter().map(|&i| self.rows[i as usize]).collect();
         let codes = quant.subset(&rows);
-        self.table = Some((rows, codes));
+        self.table = Some(Table { nodes, codes });
     }
 
-    /// The `count` rows most similar to the query (by int8 codes), best first, among the first
+    /// The `count` nodes most similar to the query (by int8 codes), best first, among the first
     /// `table_rows` of the entry table: seeds for layer 0 that replace the descent through the upper layers.
     /// A sequential scan of a sample reaches every cluster the sample covers; a descent follows a few paths
     /// that can end in the wrong one. Empty without a table.
-    pub fn entry_rows(&self, q: &QuantQuery, table_rows: usize, count: usize) -> Vec<u32> {
-        let Some((rows, codes)) = &self.table else { return Vec::new() };
-        let m = table_rows.clamp(1, rows.len());
-        let mut scored: Vec<(f32, u32)> = (0..m).map(|i| (codes.sim(i as u32, q), rows[i])).collect();
-        let count = count.clamp(1, m);
+    pub fn entry_nodes(&self, q: &QuantQuery, table_rows: usize, count: usize) -> Vec<u32> {
+        let mut scored = self.table_scores(q, table_rows);
+        if scored.is_empty() {
+            return Vec::new();
+        }
+        let count = count.clamp(1, scored.len());
         scored.select_nth_unstable_by(count - 1, |a, b| b.0.total_cmp(&a.0));
         scored.truncate(count);
         scored.sort_unstable_by(|a, b| b.0.total_cmp(&a.0));
-        scored.into_iter().map(|(_, r)| r).collect()
+        let nodes = self.table_nodes();
+        scored.into_iter().map(|(_, i)| nodes[i as usize]).collect()
+    }
+
+    /// The int8 similarity and table position of each of the first `table_rows` entries of the entry
+    /// table (at least one; empty without a table), in table order.
+    pub fn table_scores(&self, q: &QuantQuery, table_rows: usize) -> Vec<(f32, u32)> {
+        let Some(t) = &self.table else { return Vec::new() };
+        let m = table_rows.clamp(1, t.nodes.len());
+        (0..m as u32).map(|i| (t.codes.sim(i, q), i)).collect()
+    }
+
+    /// The entry table's nodes, in table order (empty without a table).
+    pub fn table_nodes(&self) -> &[u32] {
+        self.table.as_ref().map_or(&[], |t| &t.nodes)
     }
 
     /// Links of no graph.
@@ -186,9 +209,24 @@ impl Links {
         self.rows.is_empty()
     }
 
-    /// Whether `row` is a node of this graph.
-    pub fn has_row(&self, row: u32) -> bool {
-        if self.identity { (row as usize) < self.rows.len() } else { self.rows.binary_search(&row).is_ok() }
+    /// Whether node i is row i (a graph over every row).
+    pub fn is_identity(&self) -> bool {
+        self.identity
+    }
+
+    /// The node of `row`, if it is in this graph (a binary search unless the graph is over every row;
+    /// callers that know a faster map use it, see `Index::seed_nodes`).
+    pub fn node_of(&self, row: u32) -> Option<u32> {
+        if self.identity {
+            ((row as usize) < self.rows.len()).then_some(row)
+        } else {
+            self.rows.binary_search(&row).ok().map(|n| n as u32)
+        }
+    }
+
+    /// The row of node `node`.
+    pub fn row_of(&self, node: u32) -> u32 {
+        if self.identity { node } else { self.rows[node as usize] }
     }
 
     /// The `ef` best rows found for the unit `q` (best first, exact similarities), by the HNSW walk: a beam
@@ -201,14 +239,14 @@ impl Links {
 
     /// [`Links::search`] ranking by `score(row)` (e.g. int8 similarities; the caller re-scores);
     /// `prefetch(row)` starts loading what `score(row)` will read. `upper_ef` is the beam width on the upper
-    /// layers. Rows of `seed_rows` that are nodes of this graph, when there are any, seed layer 0 directly
-    /// (rows already known to be near the query: the upper layers are skipped). Also returns how many rows
-    /// were scored (the walk's cost, independent of the machine).
+    /// layers. `seed_nodes` (nodes of this graph; others are ignored), when there are any, seed layer 0
+    /// directly (nodes already known to be near the query: the upper layers are skipped). Also returns how
+    /// many rows were scored (the walk's cost, independent of the machine).
     pub fn search_by(
         &self,
         score: impl Fn(u32) -> f32,
         prefetch: impl Fn(u32),
-        seed_rows: &[u32],
+        seed_nodes: &[u32],
         ef: usize,
         upper_ef: usize,
     ) -> (Vec<Scored>, u32) {
@@ -226,11 +264,9 @@ impl Links {
         };
         VISITED.with_borrow_mut(|visited| {
             visited.reserve(self.rows.len());
-            let mut seeds: Vec<Cand> = seed_rows
-                .iter()
-                .filter_map(|r| self.rows.binary_search(r).ok())
-                .map(|n| Cand((sim.score)(n as u32), n as u32))
-                .collect();
+            let n = self.rows.len() as u32;
+            let mut seeds: Vec<Cand> =
+                seed_nodes.iter().filter(|&&s| s < n).map(|&s| Cand((sim.score)(s), s)).collect();
             seeds.sort_unstable_by(|a, b| b.cmp(a));
             seeds.dedup_by_key(|c| c.1);
             let upper: &[UpperLayer] = if seeds.is_empty() { &self.upper } else { &[] };
@@ -307,7 +343,8 @@ struct Walker<S, P> {
 
 /// Neighbours prefetched ahead of the one being scored: enough loads in flight to hide most of a cache
 /// miss behind the scoring of the rows before it, few enough not to evict them.
-const PREFETCH_AHEAD: usize = 4;
+/// Measured at 1M rows (six-line int8 records): 8 ahead scored as fast as 12–24 and faster than 2–6.
+const PREFETCH_AHEAD: usize = 8;
 
 /// The best `ef` nodes (best first) of a best-first walk from `seeds` over `nbrs` (lists end at `NONE`
 /// or their end); `prefetch_nbrs(n)` starts loading node n's list. `visited` is empty on entry and on return.
@@ -409,11 +446,11 @@ mod tests {
         let rows: Vec<u32> = (0..n as u32).collect();
         let mut links = Links::of(&graph::build(&vectors, dim, &rows, GraphParams::default()));
         let quant = QuantMatrix::of(&vectors, dim);
-        assert!(links.entry_rows(&quant.query(&vectors[..dim]), 8, 2).is_empty(), "no table yet");
+        assert!(links.entry_nodes(&quant.query(&vectors[..dim]), 8, 2).is_empty(), "no table yet");
         links.attach_table(&quant);
-        let (table, _) = links.table.as_ref().unwrap();
+        let table = &links.table.as_ref().unwrap().nodes;
         assert_eq!(table.len(), 512, "the largest power of two within the rows");
-        // Bit-reversed order: the first four rows sit at 0, 1/2, 1/4, 3/4 of the rows.
+        // Bit-reversed order: the first four nodes sit at 0, 1/2, 1/4, 3/4 of the nodes.
         assert_eq!(&table[..4], &[0, 300, 150, 450]);
         let mut sorted = table.clone();
         sorted.sort_unstable();
@@ -422,15 +459,15 @@ mod tests {
         // The best 5 of the first 64 table rows, by int8 similarity, best first.
         let q = &vectors[77 * dim..78 * dim];
         let qq = quant.query(q);
-        let got = links.entry_rows(&qq, 64, 5);
+        let got = links.entry_nodes(&qq, 64, 5);
         let mut want: Vec<(f32, u32)> = table[..64].iter().map(|&r| (quant.sim(r, &qq), r)).collect();
         want.sort_by(|a, b| b.0.total_cmp(&a.0));
         assert_eq!(got, want[..5].iter().map(|w| w.1).collect::<Vec<_>>());
-        assert_eq!(links.entry_rows(&qq, 10_000, 1_000).len(), 512, "clamped to the table");
+        assert_eq!(links.entry_nodes(&qq, 10_000, 1_000).len(), 512, "clamped to the table");
     }
 
     #[test]
-    fn seeded_walks_start_from_the_seeds_and_ignore_foreign_rows() {
+    fn seeded_walks_start_from_the_seeds_and_ignore_foreign_nodes() {
         let (n, dim) = (600, 16);
         let vectors = sample_vectors(n, dim);
         let rows: Vec<u32> = (0..n as u32).filter(|r| r % 2 == 0).collect();
@@ -438,14 +475,17 @@ mod tests {
         let q = &vectors[10 * dim..11 * dim];
         let score = |r: u32| dot(&vectors[r as usize * dim..(r as usize + 1) * dim], q);
         let truth = scan_rows(&vectors, dim, [rows.as_slice()], q, 5);
-        // Seeded with the true best row: the walk keeps it and scores fewer rows than a descent.
-        let (seeded, seeded_cost) = links.search_by(score, |_| {}, &[truth[0].row, 999_999], 32, 16);
+        // Seeded with the true best row's node: the walk keeps it and scores fewer rows than a descent.
+        let best = links.node_of(truth[0].row).expect("an even row is a node");
+        assert_eq!(links.row_of(best), truth[0].row);
+        assert_eq!(links.node_of(truth[0].row + 1), None, "odd rows are not in the graph");
+        let (seeded, seeded_cost) = links.search_by(score, |_| {}, &[best, 999_999], 32, 16);
         let (descent, descent_cost) = links.search_by(score, |_| {}, &[], 32, 16);
         assert_eq!(seeded[0].row, truth[0].row);
         assert!(seeded.iter().all(|s| s.row % 2 == 0));
         assert!(seeded_cost > 0 && seeded_cost < descent_cost, "{seeded_cost} vs {descent_cost}");
-        // Only rows outside the graph: they are ignored and the walk descends as without seeds.
-        let (foreign, foreign_cost) = links.search_by(score, |_| {}, &[1, 3], 32, 16);
+        // Only nodes outside the graph: they are ignored and the walk descends as without seeds.
+        let (foreign, foreign_cost) = links.search_by(score, |_| {}, &[300, 1_000], 32, 16);
         assert_eq!(
             foreign.iter().map(|s| s.row).collect::<Vec<_>>(),
             descent.iter().map(|s| s.row).collect::<Vec<_>>()

@@ -21,6 +21,10 @@ pub struct PlannerConfig {
     /// Graph walks rank candidates by int8 codes of the vectors (a quarter of the memory traffic) and
     /// re-score their results exactly; exact scans always use f32.
     pub int8_walk: bool,
+    /// int8 walks re-score only their best max(k, `rescore`) rows in f32 (0: all `ef`): a row's f32 is 24
+    /// cache lines at 384-d, its int8 record 6, and the int8 ranking errs by far less than the gap between
+    /// a top-k row and the rows ranked this far down.
+    pub rescore: usize,
     /// Graph walks prefetch the rows of a node's neighbours a few ahead of scoring them (and re-scoring
     /// prefetches its f32 rows), so their cache misses overlap.
     pub prefetch: bool,
@@ -39,6 +43,9 @@ pub struct PlannerConfig {
     /// beside the global walk (from the table's rows); a task of the global top k not guessed so is walked
     /// after it, as without.
     pub refine_ahead: bool,
+    /// The refine step scans a task without a graph by its int8 codes and re-scores the best in f32 (not an
+    /// exact f32 scan).
+    pub refine_int8_scan: bool,
     /// First `ef` of the refine step's task-graph walks.
     pub refine_ef: usize,
     /// int8 walks of the global graph start on layer 0 from the `upper_ef` rows of its entry table most
@@ -54,6 +61,9 @@ pub struct PlannerConfig {
     /// Task-graphs plan over several graphs: first walk each at this `ef` (0: no probe), then walk at
     /// `task_ef` only those that placed a row in the merged top k.
     pub probe_ef: usize,
+    /// Probes start from the rows of their task among the global graph's entry table (scanned once for all
+    /// of them) instead of descending their graphs' upper layers.
+    pub probe_from_table: bool,
     /// Global-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
     pub upper_ef: usize,
     /// Task-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
@@ -75,12 +85,14 @@ impl Default for PlannerConfig {
             exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             int8_walk: true,
+            rescore: DEFAULT_RESCORE,
             prefetch: true,
             parallel_walks: true,
             inline_walks: true,
             refine_tasks: DEFAULT_REFINE_TASKS,
             refine_seeded: true,
             refine_ef: DEFAULT_REFINE_EF,
+            refine_int8_scan: true,
             // Measured at 1M rows unfiltered (docs/BENCHMARKS.md, Index): p50 1.2 vs 1.4 ms, but p99 2.7–3.1
             // vs 2.0–2.1 ms (the goal is p99): waking a pool thread from the caller's costs the tail.
             refine_ahead: false,
@@ -93,7 +105,12 @@ impl Default for PlannerConfig {
             table_stride: 16,
             table_min: 64,
             table_max: 4096,
-            probe_ef: 16,
+            // Measured at 1M rows (docs/BENCHMARKS.md, Index), with task_upper_ef 8: at 36% 12 gave the recall@10
+            // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one.
+            probe_ef: 12,
+            // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.06–0.1
+            // ms higher: the table scan runs before the parallel walks, on one core.
+            probe_from_table: false,
             upper_ef: crate::links::UPPER_EF,
             task_upper_ef: DEFAULT_TASK_UPPER_EF,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
@@ -104,6 +121,8 @@ impl Default for PlannerConfig {
     }
 }
 
+/// Rows an int8 walk re-scores (at least k). Measured at 1M rows (docs/BENCHMARKS.md, Index).
+pub const DEFAULT_RESCORE: usize = 32;
 /// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
 /// ~0.3 ms; 10 000 rows cost 1.3–5.6 ms p50 at 1M (two machines), where the task graphs answer in 0.3–0.4 ms.
 pub const DEFAULT_EXACT_MAX_ROWS: usize = 3_000;
@@ -119,9 +138,10 @@ pub const DEFAULT_EF: usize = 128;
 /// selectivity 64 gave recall@10 0.999 / 0.9985 at p99 1.27 / 2.42 ms, 128 gave 1.0 / 0.9995 at ~2 / ~5 ms.
 pub const DEFAULT_TASK_EF: usize = 64;
 /// Seeds from the entry table (or, without it, upper-layer beam) of a task-graph walk: a task graph's few
-/// clusters are reached from a few seeds (1M rows, 10%: recall 0.999 at 16 and at 64 with the descent;
-/// 8 seeds scored barely fewer rows than 16), unlike the global graph's (`links::UPPER_EF`).
-pub const DEFAULT_TASK_UPPER_EF: usize = 16;
+/// clusters are reached from a few seeds (1M rows, 10%: recall 0.999 at 16 and at 64 with the descent),
+/// unlike the global graph's (`links::UPPER_EF`). With six-line int8 records 8 kept the recall@10 of 16 at
+/// 11% and 36% on two query sets for ~7% fewer rows scored and a lower p50.
+pub const DEFAULT_TASK_UPPER_EF: usize = 8;
 
 /// Measured at 1M rows, unfiltered, entry table on (docs/BENCHMARKS.md, Index; two query sets): the global
 /// graph alone gave recall@10 0.9925 / 0.995; one seeded refine walk at ef 16 gave 1.0 for ~0.4 ms more

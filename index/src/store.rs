@@ -260,6 +260,8 @@ impl Index {
             ids,
             row_task,
             task_rows,
+            row_pos: Vec::new(),
+            table_tasks: Vec::new(),
             graph,
             task_graphs,
             links: crate::links::Links::empty(),

@@ -225,6 +225,15 @@ struct PlannerArgs {
     /// Planner: ef of the task-graph probes, 0 for none (list).
     #[arg(long, value_delimiter = ',')]
     probe_ef: Vec<usize>,
+    /// Planner: rows an int8 walk re-scores in f32, at least k; 0 for all (list).
+    #[arg(long, value_delimiter = ',')]
+    rescore: Vec<usize>,
+    /// Planner: the refine step scans tasks without a graph by int8 codes (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    refine_int8_scan: Vec<bool>,
+    /// Planner: probes start from their task's rows of the global entry table (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    probe_from_table: Vec<bool>,
     /// Planner: first ef of the refine step's task-graph walks (list).
     #[arg(long, value_delimiter = ',')]
     refine_ef: Vec<usize>,
@@ -283,6 +292,9 @@ impl PlannerArgs {
         g = expand(g, &self.task_entry_table, |p, v| p.task_entry_table = v);
         g = expand(g, &self.probe_ef, |p, v| p.probe_ef = v);
         g = expand(g, &self.refine_ef, |p, v| p.refine_ef = v);
+        g = expand(g, &self.rescore, |p, v| p.rescore = v);
+        g = expand(g, &self.probe_from_table, |p, v| p.probe_from_table = v);
+        g = expand(g, &self.refine_int8_scan, |p, v| p.refine_int8_scan = v);
         g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
         g = expand(g, &self.table_stride, |p, v| p.table_stride = v);
         g = expand(g, &self.table_max, |p, v| p.table_max = v);
