@@ -209,11 +209,6 @@ impl Links {
         self.rows.is_empty()
     }
 
-    /// Whether node i is row i (a graph over every row).
-    pub fn is_identity(&self) -> bool {
-        self.identity
-    }
-
     /// The node of `row`, if it is in this graph (a binary search unless the graph is over every row;
     /// callers that know a faster map use it, see `Index::seed_nodes`).
     pub fn node_of(&self, row: u32) -> Option<u32> {
