@@ -108,7 +108,7 @@ impl Default for PlannerConfig {
             // Measured at 1M rows (docs/BENCHMARKS.md, Index), with task_upper_ef 8: at 36% 12 gave the recall@10
             // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one.
             probe_ef: 12,
-            // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.06–0.1
+            // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.07–0.2
             // ms higher: the table scan runs before the parallel walks, on one core.
             probe_from_table: false,
             upper_ef: crate::links::UPPER_EF,
