@@ -8,7 +8,7 @@ use crate::graph::{self, Graph, GraphParams};
 use crate::links::Links;
 use crate::par;
 use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
-use crate::quant::{QuantMatrix, prefetch_bytes};
+use crate::quant::{QuantMatrix, QuantQuery, prefetch_bytes};
 use crate::tasks::TaskFilter;
 use crate::{IndexError, Result};
 
@@ -155,7 +155,7 @@ impl Index {
     /// `seeds`: nodes of `links` near `q` that start the walk on layer 0 (see [`Links::search_by`]; from
     /// [`Index::seed_nodes`]); without them an int8 walk starts from the entry table where it has one.
     /// Returns the rows and how many rows the walk scored.
-    fn walk(&self, links: &Links, q: &[f32], seeds: &[u32], ef: usize, upper_ef: usize) -> (Vec<Scored>, u32) {
+    fn walk(&self, links: &Links, q: &Query, seeds: &[u32], ef: usize, upper_ef: usize) -> (Vec<Scored>, u32) {
         let on = self.planner.prefetch;
         if !self.planner.int8_walk {
             let prefetch_f32 = |r: u32| {
@@ -165,7 +165,7 @@ impl Index {
             };
             return links.search_by(|r| dot(self.vector(r), q), prefetch_f32, seeds, ef, upper_ef);
         }
-        let qq = self.quant.query(q);
+        let qq = &q.codes;
         let prefetch_i8 = |r: u32| {
             if on {
                 self.quant.prefetch(r)
@@ -175,18 +175,18 @@ impl Index {
         let tabled =
             if std::ptr::eq(links, &self.links) { self.planner.entry_table } else { self.planner.task_entry_table };
         let seeds = if seeds.is_empty() && tabled {
-            table_seeds = links.entry_nodes(&qq, self.planner.table_rows(links.len()), upper_ef);
+            table_seeds = links.entry_nodes(qq, self.planner.table_rows(links.len()), upper_ef);
             &table_seeds[..]
         } else {
             seeds
         };
-        links.search_by(|r| self.quant.sim(r, &qq), prefetch_i8, seeds, ef, upper_ef)
+        links.search_by(|r| self.quant.sim(r, qq), prefetch_i8, seeds, ef, upper_ef)
     }
 
     /// Rows of a walk's results re-scored exactly in f32: int8 walks rank by approximate similarities, so
     /// the first `keep` of `found` (best first by those) are re-scored, re-sorted and kept; the rest are
     /// dropped, so every row returned carries its exact similarity. f32 walks are exact already.
-    fn rescore(&self, q: &[f32], found: &mut Vec<Scored>, keep: usize) {
+    fn rescore(&self, q: &Query, found: &mut Vec<Scored>, keep: usize) {
         found.truncate(keep);
         if !self.planner.int8_walk {
             return;
@@ -208,11 +208,16 @@ impl Index {
         found.sort_unstable_by(|a, b| b.cmp(a));
     }
 
+    /// A unit query with its int8 codes, made once per search for every walk and scan.
+    fn query_of<'a>(&self, unit: &'a [f32]) -> Query<'a> {
+        Query { unit, codes: self.quant.query(unit) }
+    }
+
     /// The top k of the rows of `lists` by an int8 scan (rows prefetched a few ahead), its best
     /// `rescore_rows(k)` re-scored in f32: a quarter of an exact scan's bytes, for the refine step (an
     /// exact scan of a 3 000-row task took longer than the global walk it refines: docs/BENCHMARKS.md).
-    fn scan_int8(&self, q: &[f32], lists: &[&[u32]], k: usize) -> Vec<Scored> {
-        let qq = self.quant.query(q);
+    fn scan_int8(&self, q: &Query, lists: &[&[u32]], k: usize) -> Vec<Scored> {
+        let qq = &q.codes;
         let total: usize = lists.iter().map(|l| l.len()).sum();
         let mut top = TopK::new(self.rescore_rows(k).min(total));
         for rows in lists {
@@ -221,7 +226,7 @@ impl Index {
                 if let Some(&ahead) = rows.get(i + PREFETCH_SCAN) {
                     self.quant.prefetch(ahead);
                 }
-                top.push(Scored { row: r, sim: self.quant.sim(r, &qq) });
+                top.push(Scored { row: r, sim: self.quant.sim(r, qq) });
             }
         }
         let mut found = top.into_sorted();
@@ -414,6 +419,7 @@ impl Index {
 
     /// The planned search on a unit query over rows of `task_ids` (sorted, unique task indices).
     pub fn search_rows(&self, q: &[f32], task_ids: &[u32], k: usize, force: ForcePlan) -> (Vec<Scored>, SearchStats) {
+        let q = &self.query_of(q);
         let vectors = self.vectors.as_slice();
         let lists = || task_ids.iter().map(|&t| self.task_rows[t as usize].as_slice());
         let allowed_rows: usize = lists().map(<[u32]>::len).sum();
@@ -443,7 +449,7 @@ impl Index {
     /// came up short at `ef_max`.
     fn search_global(
         &self,
-        q: &[f32],
+        q: &Query,
         task_ids: &[u32],
         allowed_rows: usize,
         k: usize,
@@ -458,8 +464,7 @@ impl Index {
         let mut ef = self.planner.ef.max(k);
         // The entry table is scanned once for every try.
         let table_seeds = if self.planner.int8_walk && self.planner.entry_table {
-            let qq = self.quant.query(q);
-            self.links.entry_nodes(&qq, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
+            self.links.entry_nodes(&q.codes, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
         } else {
             Vec::new()
         };
@@ -523,7 +528,7 @@ impl Index {
     #[allow(clippy::too_many_arguments)] // one call site; the pieces are the global walk's state
     fn refine(
         &self,
-        q: &[f32],
+        q: &Query,
         mut found: Vec<Scored>,
         seeds: &[u32],
         k: usize,
@@ -561,7 +566,7 @@ impl Index {
     /// and with `refine_int8_scan` the others are scanned by int8 codes (see [`Index::scan_int8`]).
     fn search_task_graphs(
         &self,
-        q: &[f32],
+        q: &Query,
         task_ids: &[u32],
         seeds: &[u32],
         k: usize,
@@ -662,10 +667,9 @@ impl Index {
     /// Seeds of the probes of `graphs`: the global entry table is scanned once and each graph gets the rows
     /// of its task among it, best first (at most `task_upper_ef`), so its probe starts on layer 0 near the
     /// query instead of descending its own upper layers (a graph with no row in the table descends).
-    fn probe_seeds(&self, q: &[f32], graphs: &[(u32, &Links)]) -> Vec<Vec<u32>> {
-        let qq = self.quant.query(q);
+    fn probe_seeds(&self, q: &Query, graphs: &[(u32, &Links)]) -> Vec<Vec<u32>> {
         let rows = self.planner.table_rows(self.links.len());
-        let scored = self.links.table_scores(&qq, rows);
+        let scored = self.links.table_scores(&q.codes, rows);
         let mut slot = vec![usize::MAX; self.tasks.len()];
         graphs.iter().enumerate().for_each(|(i, &(t, _))| slot[t as usize] = i);
         let mut buckets: Vec<Vec<(f32, u32)>> = vec![Vec::new(); graphs.len()];
@@ -687,7 +691,7 @@ impl Index {
 
     /// Task `t`'s graph walked from `ef` (at least k), doubled until it returns min(k, rows) rows; an exact scan of the
     /// task when it still comes up short at `ef_max`. `seeds`: rows (of any task) that may seed the walk.
-    fn walk_task(&self, t: u32, links: &Links, q: &[f32], seeds: &[u32], ef: usize, k: usize) -> TaskWalk {
+    fn walk_task(&self, t: u32, links: &Links, q: &Query, seeds: &[u32], ef: usize, k: usize) -> TaskWalk {
         let rows = self.task_rows[t as usize].as_slice();
         let want = k.min(rows.len());
         let mut ef = ef.max(k);
@@ -709,6 +713,19 @@ impl Index {
             }
             ef = (ef * 2).min(self.planner.ef_max);
         }
+    }
+}
+
+/// A unit query (its f32 values, for exact scoring) and its int8 codes (for walks and int8 scans).
+struct Query<'a> {
+    unit: &'a [f32],
+    codes: QuantQuery,
+}
+
+impl std::ops::Deref for Query<'_> {
+    type Target = [f32];
+    fn deref(&self) -> &[f32] {
+        self.unit
     }
 }
 
@@ -772,7 +789,7 @@ mod tests {
             (0..3u32).map(|t| (t, index.task_links[t as usize].as_ref().expect("a graph"))).collect();
         let q = index.vector(42).to_vec();
         let qq = index.quant.query(&q);
-        let seeds = index.probe_seeds(&q, &graphs[1..]);
+        let seeds = index.probe_seeds(&index.query_of(&q), &graphs[1..]);
         assert_eq!(seeds.len(), 2, "one list per graph asked for");
         let scanned = &index.links.table_nodes()[..index.planner.table_rows(index.len())];
         for (s, t) in seeds.iter().zip(1u32..) {
@@ -797,7 +814,7 @@ mod tests {
         let lists: Vec<&[u32]> = (0..2).map(|t| index.task_rows_of(t)).collect();
         for probe in [3u32, 500, 2_999] {
             let q = index.vector(probe).to_vec();
-            let got = index.scan_int8(&q, &lists, 5);
+            let got = index.scan_int8(&index.query_of(&q), &lists, 5);
             let want = scan_rows(index.vectors.as_slice(), index.dim, lists.iter().copied(), &q, 5);
             assert_eq!(got, want, "query row {probe}");
         }
