@@ -305,7 +305,11 @@ pub fn planner_label(p: &PlannerConfig) -> String {
         p.task_ef,
         p.upper_ef,
         p.task_upper_ef,
-        if p.int8_walk { " int8" } else { "" },
+        match (p.int8_walk, p.walk_bits) {
+            (true, 4) => " int8/4-bit",
+            (true, _) => " int8",
+            (false, _) => "",
+        },
         match (p.int8_walk, p.rescore) {
             (true, 0) => String::new(),
             (true, r) => format!(" rescore {r}"),
@@ -473,7 +477,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
          sizes; {} queries per selectivity (noisy copies, same noise, of random allowed entries; \"any task\": of random \
          entries), k={}; HNSW M={} ef_construction={}, own \
          graphs for tasks of > {} rows; planner exact_max_rows={} task_exact_max_rows={} graph_min_fraction={} ef={} \
-         task_ef={} upper_ef={} task_upper_ef={} refine_tasks={} ef_max={}.\n\n",
+         task_ef={} upper_ef={} task_upper_ef={} refine_tasks={} ef_max={} walk_bits={}.\n\n",
         cfg.sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" / "),
         cfg.dim,
         cfg.clusters,
@@ -494,6 +498,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         cfg.planner.task_upper_ef,
         cfg.planner.refine_tasks,
         cfg.planner.ef_max,
+        cfg.planner.walk_bits,
     );
     for r in reports {
         s += &format!(

@@ -5,10 +5,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::exact::{Scored, TopK, dot, normalize, scan_rows};
 use crate::graph::{self, Graph, GraphParams};
-use crate::links::Links;
+use crate::links::{Links, TableQuery};
 use crate::par;
 use crate::planner::{ForcePlan, Plan, PlannerConfig, SearchStats, choose};
 use crate::quant::{QuantMatrix, QuantQuery, prefetch_bytes};
+use crate::quant4::{Quant4Matrix, Quant4Query};
 use crate::tasks::TaskFilter;
 use crate::{IndexError, Result};
 
@@ -82,6 +83,8 @@ pub struct Index {
     pub(crate) task_links: Vec<Option<Links>>,
     /// int8 codes of `vectors` for graph walks (`PlannerConfig::int8_walk`), made with the links.
     pub(crate) quant: QuantMatrix,
+    /// 4-bit codes of `vectors` for graph walks (`PlannerConfig::walk_bits` 4), made with the links.
+    pub(crate) quant4: Quant4Matrix,
     pub(crate) params: GraphParams,
     /// Planner settings used by [`Index::search`]; change freely.
     pub planner: PlannerConfig,
@@ -108,6 +111,7 @@ impl Index {
             links: Links::empty(),
             task_links: Vec::new(),
             quant: QuantMatrix::of(&[], dim),
+            quant4: Quant4Matrix::of(&[], dim),
             params,
             planner: PlannerConfig::default(),
         };
@@ -134,13 +138,15 @@ impl Index {
     /// Re-copies the links of every graph (after a build, an insert or a load).
     pub(crate) fn refresh_links(&mut self) {
         self.quant = QuantMatrix::of(self.vectors.as_slice(), self.dim);
+        self.quant4 = Quant4Matrix::of(self.vectors.as_slice(), self.dim);
         self.row_pos = vec![0; self.row_task.len()];
         for rows in &self.task_rows {
             rows.iter().enumerate().for_each(|(i, &r)| self.row_pos[r as usize] = i as u32);
         }
         let with_table = |g: &Graph| {
             let mut links = Links::of(g);
-            links.attach_table(&self.quant);
+            links.attach_table(&self.quant, &self.quant4);
+            links.attach_codes4(&self.quant4);
             links
         };
         let task_links = self.task_graphs.iter().map(|g| g.as_ref().map(with_table)).collect();
@@ -175,11 +181,28 @@ impl Index {
         let tabled =
             if std::ptr::eq(links, &self.links) { self.planner.entry_table } else { self.planner.task_entry_table };
         let seeds = if seeds.is_empty() && tabled {
-            table_seeds = links.entry_nodes(qq, self.planner.table_rows(links.len()), upper_ef);
+            table_seeds = links.entry_nodes(self.table_query(q), self.planner.table_rows(links.len()), upper_ef);
             &table_seeds[..]
         } else {
             seeds
         };
+        if self.planner.walk_bits == 4 {
+            let (q4, on) = (&q.codes4, self.planner.prefetch);
+            let prefetch_4 = |r: u32| {
+                if on {
+                    self.quant4.prefetch(r)
+                }
+            };
+            if let Some(c4) = links.codes4() {
+                let prefetch_node = |n: u32| {
+                    if on {
+                        c4.prefetch(n)
+                    }
+                };
+                return links.search_nodes(|n| c4.sim(n, q4), prefetch_node, seeds, ef, upper_ef);
+            }
+            return links.search_by(|r| self.quant4.sim(r, q4), prefetch_4, seeds, ef, upper_ef);
+        }
         links.search_by(|r| self.quant.sim(r, qq), prefetch_i8, seeds, ef, upper_ef)
     }
 
@@ -187,11 +210,26 @@ impl Index {
     /// the first `keep` of `found` (best first by those) are re-scored, re-sorted and kept; the rest are
     /// dropped, so every row returned carries its exact similarity. f32 walks are exact already.
     fn rescore(&self, q: &Query, found: &mut Vec<Scored>, keep: usize) {
-        found.truncate(keep);
         if !self.planner.int8_walk {
+            found.truncate(keep);
             return;
         }
         let on = self.planner.prefetch;
+        if self.planner.walk_bits == 4 {
+            // 4-bit similarities err by more than the gaps among a walk's best rows: every row the walk
+            // returns is re-scored in int8 (six lines a row, all known up front) before the best `keep`.
+            for r in found.iter().take(if on { PREFETCH_SCAN } else { 0 }) {
+                self.quant.prefetch(r.row);
+            }
+            for i in 0..found.len() {
+                if on && let Some(ahead) = found.get(i + PREFETCH_SCAN) {
+                    self.quant.prefetch(ahead.row);
+                }
+                found[i].sim = self.quant.sim(found[i].row, &q.codes);
+            }
+            found.sort_unstable_by(|a, b| b.cmp(a));
+        }
+        found.truncate(keep);
         let prefetch_f32 = |r: u32| {
             if on {
                 prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
@@ -208,9 +246,15 @@ impl Index {
         found.sort_unstable_by(|a, b| b.cmp(a));
     }
 
+    /// The codes entry tables are scanned with: those the walks rank by.
+    fn table_query<'q>(&self, q: &'q Query) -> TableQuery<'q> {
+        if self.planner.walk_bits == 4 { TableQuery::Bits4(&q.codes4) } else { TableQuery::Int8(&q.codes) }
+    }
+
     /// A unit query with its int8 codes, made once per search for every walk and scan.
     fn query_of<'a>(&self, unit: &'a [f32]) -> Query<'a> {
-        Query { unit, codes: self.quant.query(unit) }
+        let codes4 = if self.planner.walk_bits == 4 { self.quant4.query(unit) } else { Quant4Query::none() };
+        Query { unit, codes: self.quant.query(unit), codes4 }
     }
 
     /// The top k of the rows of `lists` by an int8 scan (rows prefetched a few ahead), its best
@@ -464,7 +508,11 @@ impl Index {
         let mut ef = self.planner.ef.max(k);
         // The entry table is scanned once for every try.
         let table_seeds = if self.planner.int8_walk && self.planner.entry_table {
-            self.links.entry_nodes(&q.codes, self.planner.table_rows(self.links.len()), self.planner.upper_ef)
+            self.links.entry_nodes(
+                self.table_query(q),
+                self.planner.table_rows(self.links.len()),
+                self.planner.upper_ef,
+            )
         } else {
             Vec::new()
         };
@@ -669,7 +717,7 @@ impl Index {
     /// query instead of descending its own upper layers (a graph with no row in the table descends).
     fn probe_seeds(&self, q: &Query, graphs: &[(u32, &Links)]) -> Vec<Vec<u32>> {
         let rows = self.planner.table_rows(self.links.len());
-        let scored = self.links.table_scores(&q.codes, rows);
+        let scored = self.links.table_scores(self.table_query(q), rows);
         let mut slot = vec![usize::MAX; self.tasks.len()];
         graphs.iter().enumerate().for_each(|(i, &(t, _))| slot[t as usize] = i);
         let mut buckets: Vec<Vec<(f32, u32)>> = vec![Vec::new(); graphs.len()];
@@ -720,6 +768,8 @@ impl Index {
 struct Query<'a> {
     unit: &'a [f32],
     codes: QuantQuery,
+    /// 4-bit-row codes (`walk_bits` 4 only).
+    codes4: Quant4Query,
 }
 
 impl std::ops::Deref for Query<'_> {
@@ -788,20 +838,21 @@ mod tests {
         let graphs: Vec<(u32, &Links)> =
             (0..3u32).map(|t| (t, index.task_links[t as usize].as_ref().expect("a graph"))).collect();
         let q = index.vector(42).to_vec();
-        let qq = index.quant.query(&q);
+        // Tables are scanned by the walks' (4-bit) codes.
+        let qq = index.quant4.query(&q);
         let seeds = index.probe_seeds(&index.query_of(&q), &graphs[1..]);
         assert_eq!(seeds.len(), 2, "one list per graph asked for");
         let scanned = &index.links.table_nodes()[..index.planner.table_rows(index.len())];
         for (s, t) in seeds.iter().zip(1u32..) {
             assert!(!s.is_empty() && s.len() <= index.planner.task_upper_ef, "task {t}: {} seeds", s.len());
             assert!(s.iter().all(|&r| index.row_task_of(r) == t), "task {t}: its own rows only");
-            let sims: Vec<f32> = s.iter().map(|&r| index.quant.sim(r, &qq)).collect();
+            let sims: Vec<f32> = s.iter().map(|&r| index.quant4.sim(r, &qq)).collect();
             assert!(sims.windows(2).all(|w| w[0] >= w[1]), "best first");
             let mut theirs: Vec<f32> = scanned
                 .iter()
                 .map(|&n| index.links.row_of(n))
                 .filter(|&r| index.row_task_of(r) == t)
-                .map(|r| index.quant.sim(r, &qq))
+                .map(|r| index.quant4.sim(r, &qq))
                 .collect();
             theirs.sort_by(|a, b| b.total_cmp(a));
             assert_eq!(sims, theirs[..s.len()], "task {t}: the best of its scanned table rows");

@@ -21,6 +21,7 @@ pub mod links;
 mod par;
 pub mod planner;
 pub mod quant;
+pub mod quant4;
 pub mod store;
 mod tasks;
 

@@ -13,6 +13,7 @@ use crate::exact::{Scored, dot};
 use crate::graph::Graph;
 use crate::huge::HugeVec;
 use crate::quant::{QuantMatrix, QuantQuery, prefetch_bytes};
+use crate::quant4::{Quant4Matrix, Quant4Query};
 
 /// The links of one graph; nodes are numbered 0.. in ascending row order.
 pub struct Links {
@@ -30,16 +31,27 @@ pub struct Links {
     /// An evenly spaced sample of the nodes with their rows' int8 records back to back (see
     /// [`Links::entry_nodes`]).
     table: Option<Table>,
+    /// 4-bit records in node order (graphs over a subset of the rows), see [`Links::attach_codes4`].
+    codes4: Option<Quant4Matrix>,
 }
 
 /// Rows in a graph's entry table: a power of two, at most `ENTRY_TABLE_MAX` and at most the graph's rows.
 /// Walks scan a prefix of it (sized by the planner), and every prefix is spread evenly over the rows.
 pub const ENTRY_TABLE_MAX: usize = 4096;
 
-/// A graph's entry table: nodes and their rows' int8 records, in table order.
+/// A graph's entry table: nodes and their rows' int8 and 4-bit records, in table order.
 struct Table {
     nodes: Vec<u32>,
     codes: QuantMatrix,
+    codes4: Quant4Matrix,
+}
+
+/// The query codes an entry table is scanned with: int8, or 4-bit ones for walks that rank by 4 bits
+/// (half the bytes of a scan that is a tenth of an unfiltered search; its best rows only seed the walk).
+#[derive(Clone, Copy)]
+pub enum TableQuery<'a> {
+    Int8(&'a QuantQuery),
+    Bits4(&'a Quant4Query),
 }
 
 /// One upper layer as sorted nodes and their neighbour lists back to back (a binary search over a few
@@ -132,13 +144,14 @@ impl Links {
         let (top, Reverse(entry)) = best.unwrap_or((0, Reverse(0)));
         upper.truncate(top);
         let upper = upper.into_iter().map(UpperLayer::of).collect();
-        Links { rows, identity, width0, nbrs0, upper, entry, table: None }
+        Links { rows, identity, width0, nbrs0, upper, entry, table: None, codes4: None }
     }
 
-    /// Copies the int8 records of a sample of this graph's rows from `quant` (the index's codes), for
+    /// Copies the int8 and 4-bit records of a sample of this graph's rows from `quant` and `quant4` (the
+    /// index's codes), for
     /// [`Links::entry_rows`]. The sample is evenly spaced in row order, and ordered by the bit-reversal of its
     /// position so that any prefix is evenly spaced too.
-    pub fn attach_table(&mut self, quant: &QuantMatrix) {
+    pub fn attach_table(&mut self, quant: &QuantMatrix, quant4: &Quant4Matrix) {
         let n = self.rows.len();
         if n == 0 {
             self.table = None;
@@ -154,15 +167,27 @@ impl Links {
             })
             .collect();
         let rows: Vec<u32> = nodes.iter().map(|&i| self.rows[i as usize]).collect();
-        let codes = quant.subset(&rows);
-        self.table = Some(Table { nodes, codes });
+        let (codes, codes4) = (quant.subset(&rows), quant4.subset(&rows));
+        self.table = Some(Table { nodes, codes, codes4 });
     }
 
-    /// The `count` nodes most similar to the query (by int8 codes), best first, among the first
+    /// Copies the 4-bit records of this graph's rows from `quant4` (the index's codes) in node order, for a
+    /// graph over a subset of the rows: a walk then reads a node's record directly, where mapping the node
+    /// to its row first was a cache miss of its own on every neighbour (the profile's hottest load).
+    pub fn attach_codes4(&mut self, quant4: &Quant4Matrix) {
+        self.codes4 = (!self.identity && !self.rows.is_empty()).then(|| quant4.subset(&self.rows));
+    }
+
+    /// The 4-bit records in node order (graphs over a subset of the rows; see [`Links::attach_codes4`]).
+    pub fn codes4(&self) -> Option<&Quant4Matrix> {
+        self.codes4.as_ref()
+    }
+
+    /// The `count` nodes most similar to the query (by its codes `q`), best first, among the first
     /// `table_rows` of the entry table: seeds for layer 0 that replace the descent through the upper layers.
     /// A sequential scan of a sample reaches every cluster the sample covers; a descent follows a few paths
     /// that can end in the wrong one. Empty without a table.
-    pub fn entry_nodes(&self, q: &QuantQuery, table_rows: usize, count: usize) -> Vec<u32> {
+    pub fn entry_nodes(&self, q: TableQuery, table_rows: usize, count: usize) -> Vec<u32> {
         let mut scored = self.table_scores(q, table_rows);
         if scored.is_empty() {
             return Vec::new();
@@ -175,12 +200,15 @@ impl Links {
         scored.into_iter().map(|(_, i)| nodes[i as usize]).collect()
     }
 
-    /// The int8 similarity and table position of each of the first `table_rows` entries of the entry
-    /// table (at least one; empty without a table), in table order.
-    pub fn table_scores(&self, q: &QuantQuery, table_rows: usize) -> Vec<(f32, u32)> {
+    /// The approximate similarity and table position of each of the first `table_rows` entries of the
+    /// entry table (at least one; empty without a table), in table order.
+    pub fn table_scores(&self, q: TableQuery, table_rows: usize) -> Vec<(f32, u32)> {
         let Some(t) = &self.table else { return Vec::new() };
-        let m = table_rows.clamp(1, t.nodes.len());
-        (0..m as u32).map(|i| (t.codes.sim(i, q), i)).collect()
+        let m = table_rows.clamp(1, t.nodes.len()) as u32;
+        match q {
+            TableQuery::Int8(q) => (0..m).map(|i| (t.codes.sim(i, q), i)).collect(),
+            TableQuery::Bits4(q) => (0..m).map(|i| (t.codes4.sim(i, q), i)).collect(),
+        }
     }
 
     /// The entry table's nodes, in table order (empty without a table).
@@ -198,6 +226,7 @@ impl Links {
             upper: Vec::new(),
             entry: 0,
             table: None,
+            codes4: None,
         }
     }
 
@@ -248,14 +277,29 @@ impl Links {
         if self.rows.is_empty() {
             return (Vec::new(), 0);
         }
-        let scored = std::cell::Cell::new(0u32);
         let row_of = |node: u32| if self.identity { node } else { self.rows[node as usize] };
+        self.search_nodes(|n| score(row_of(n)), |n| prefetch(row_of(n)), seed_nodes, ef, upper_ef)
+    }
+
+    /// [`Links::search_by`] with `score` and `prefetch` taking nodes (for codes stored in node order).
+    pub fn search_nodes(
+        &self,
+        score: impl Fn(u32) -> f32,
+        prefetch: impl Fn(u32),
+        seed_nodes: &[u32],
+        ef: usize,
+        upper_ef: usize,
+    ) -> (Vec<Scored>, u32) {
+        if self.rows.is_empty() {
+            return (Vec::new(), 0);
+        }
+        let scored = std::cell::Cell::new(0u32);
         let sim = Walker {
             score: |node: u32| {
                 scored.set(scored.get() + 1);
-                score(row_of(node))
+                score(node)
             },
-            prefetch: |node: u32| prefetch(row_of(node)),
+            prefetch,
         };
         VISITED.with_borrow_mut(|visited| {
             visited.reserve(self.rows.len());
@@ -275,7 +319,7 @@ impl Links {
             let found =
                 beam(&seeds, ef.max(1), nbrs0, |n| prefetch_bytes(bytemuck::cast_slice(nbrs0(n))), visited, &sim)
                     .into_iter()
-                    .map(|c| Scored { row: row_of(c.1), sim: c.0 })
+                    .map(|c| Scored { row: self.row_of(c.1), sim: c.0 })
                     .collect();
             (found, scored.get())
         })
@@ -440,9 +484,9 @@ mod tests {
         let vectors = sample_vectors(n, dim);
         let rows: Vec<u32> = (0..n as u32).collect();
         let mut links = Links::of(&graph::build(&vectors, dim, &rows, GraphParams::default()));
-        let quant = QuantMatrix::of(&vectors, dim);
-        assert!(links.entry_nodes(&quant.query(&vectors[..dim]), 8, 2).is_empty(), "no table yet");
-        links.attach_table(&quant);
+        let (quant, quant4) = (QuantMatrix::of(&vectors, dim), Quant4Matrix::of(&vectors, dim));
+        assert!(links.entry_nodes(TableQuery::Int8(&quant.query(&vectors[..dim])), 8, 2).is_empty(), "no table yet");
+        links.attach_table(&quant, &quant4);
         let table = &links.table.as_ref().unwrap().nodes;
         assert_eq!(table.len(), 512, "the largest power of two within the rows");
         // Bit-reversed order: the first four nodes sit at 0, 1/2, 1/4, 3/4 of the nodes.
@@ -454,11 +498,22 @@ mod tests {
         // The best 5 of the first 64 table rows, by int8 similarity, best first.
         let q = &vectors[77 * dim..78 * dim];
         let qq = quant.query(q);
-        let got = links.entry_nodes(&qq, 64, 5);
+        let got = links.entry_nodes(TableQuery::Int8(&qq), 64, 5);
         let mut want: Vec<(f32, u32)> = table[..64].iter().map(|&r| (quant.sim(r, &qq), r)).collect();
         want.sort_by(|a, b| b.0.total_cmp(&a.0));
         assert_eq!(got, want[..5].iter().map(|w| w.1).collect::<Vec<_>>());
-        assert_eq!(links.entry_nodes(&qq, 10_000, 1_000).len(), 512, "clamped to the table");
+        assert_eq!(links.entry_nodes(TableQuery::Int8(&qq), 10_000, 1_000).len(), 512, "clamped to the table");
+        // By 4-bit codes: the best by those.
+        let q4 = quant4.query(q);
+        let mut want4: Vec<(f32, u32)> = table[..64].iter().map(|&r| (quant4.sim(r, &q4), r)).collect();
+        want4.sort_by(|a, b| b.0.total_cmp(&a.0));
+        let got4: Vec<f32> =
+            links.entry_nodes(TableQuery::Bits4(&q4), 64, 5).iter().map(|&r| quant4.sim(r, &q4)).collect();
+        assert_eq!(
+            got4,
+            want4[..5].iter().map(|w| w.0).collect::<Vec<_>>(),
+            "the best 4-bit similarities (ties in any order)"
+        );
     }
 
     #[test]
@@ -486,5 +541,30 @@ mod tests {
             descent.iter().map(|s| s.row).collect::<Vec<_>>()
         );
         assert_eq!(foreign_cost, descent_cost);
+    }
+
+    #[test]
+    fn node_ordered_4_bit_codes_score_like_their_rows_and_walk_the_same() {
+        let (n, dim) = (600, 16);
+        let vectors = sample_vectors(n, dim);
+        let quant4 = Quant4Matrix::of(&vectors, dim);
+        let q = &vectors[20 * dim..21 * dim];
+        let qq = quant4.query(q);
+        // Over every row (node = row): no copy.
+        let all: Vec<u32> = (0..n as u32).collect();
+        let mut full = Links::of(&graph::build(&vectors, dim, &all, GraphParams::default()));
+        full.attach_codes4(&quant4);
+        assert!(full.codes4().is_none());
+        // Over the rows ≡ 1 mod 3: node i's record is its row's.
+        let rows: Vec<u32> = (0..n as u32).filter(|r| r % 3 == 1).collect();
+        let mut links = Links::of(&graph::build(&vectors, dim, &rows, GraphParams::default()));
+        links.attach_codes4(&quant4);
+        let c4 = links.codes4().expect("a subset graph gets its own copy");
+        assert_eq!(c4.len(), rows.len());
+        assert!((0..rows.len() as u32).all(|node| c4.sim(node, &qq) == quant4.sim(links.row_of(node), &qq)));
+        let by_node = links.search_nodes(|node| c4.sim(node, &qq), |_| {}, &[], 32, 16);
+        let by_row = links.search_by(|r| quant4.sim(r, &qq), |_| {}, &[], 32, 16);
+        assert_eq!(by_node, by_row);
+        assert!(by_node.0.iter().all(|s| s.row % 3 == 1), "results are rows, not nodes");
     }
 }

@@ -25,6 +25,10 @@ pub struct PlannerConfig {
     /// cache lines at 384-d, its int8 record 6, and the int8 ranking errs by far less than the gap between
     /// a top-k row and the rows ranked this far down.
     pub rescore: usize,
+    /// Bits per code of the graph walks' ranking with `int8_walk`: 4 (half the cache lines of 8; a walk's
+    /// results are then re-scored in int8 before the f32 re-score of the best `rescore`) or 8 (any other
+    /// value). Entry tables and the refine step's scans stay int8.
+    pub walk_bits: u8,
     /// Graph walks prefetch the rows of a node's neighbours a few ahead of scoring them (and re-scoring
     /// prefetches its f32 rows), so their cache misses overlap.
     pub prefetch: bool,
@@ -86,6 +90,7 @@ impl Default for PlannerConfig {
             task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             int8_walk: true,
             rescore: DEFAULT_RESCORE,
+            walk_bits: DEFAULT_WALK_BITS,
             prefetch: true,
             parallel_walks: true,
             inline_walks: true,
@@ -100,18 +105,19 @@ impl Default for PlannerConfig {
             // Measured at 1M rows (docs/BENCHMARKS.md, Index): no latency gain on task graphs (a task's few
             // clusters are found by a 16-wide descent), while the scan costs up to 4 096 rows per walk.
             task_entry_table: false,
-            // 4 096 rows from 64k rows up: at 1M a 2 048-row prefix gave unfiltered recall@10 0.9825, 3 906
-            // rows 0.9925; at 100k 390 rows gave 0.995 where the descent gave 1.0.
+            // 2 048 rows from 32k rows up. Without the refine step, at 1M a 2 048-row prefix gave unfiltered
+            // recall@10 0.9825, 3 906 rows 0.9925; with it (and 4-bit walks) 2 048 gave the recall of 4 096 on
+            // three query sets for 6–11% lower p50. At 100k 390 rows gave 0.995 where the descent gave 1.0.
             table_stride: 16,
             table_min: 64,
-            table_max: 4096,
+            table_max: 2048,
             // Measured at 1M rows (docs/BENCHMARKS.md, Index), with task_upper_ef 8: at 36% 12 gave the recall@10
             // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one.
             probe_ef: 12,
             // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.07–0.2
             // ms higher: the table scan runs before the parallel walks, on one core.
             probe_from_table: false,
-            upper_ef: crate::links::UPPER_EF,
+            upper_ef: DEFAULT_UPPER_EF,
             task_upper_ef: DEFAULT_TASK_UPPER_EF,
             graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
             ef: DEFAULT_EF,
@@ -120,6 +126,10 @@ impl Default for PlannerConfig {
         }
     }
 }
+
+/// 4-bit walks: measured at 1M rows (docs/BENCHMARKS.md, Index), recall@10 within 0.0005 of 8-bit ones
+/// or better, p99 at 33% 1.38–1.71 → 0.74–0.86 ms.
+pub const DEFAULT_WALK_BITS: u8 = 4;
 
 /// Rows an int8 walk re-scores (at least k). Measured at 1M rows (docs/BENCHMARKS.md, Index).
 pub const DEFAULT_RESCORE: usize = 32;
@@ -131,8 +141,14 @@ pub const DEFAULT_EXACT_MAX_ROWS: usize = 3_000;
 pub const DEFAULT_GRAPH_MIN_FRACTION: f64 = 0.5;
 /// Starting `ef` of a global-graph search (raised until k allowed rows are found). Measured at 1M rows
 /// (docs/BENCHMARKS.md, Index), entry table on: unfiltered recall@10 0.9925 at 128, 0.9935 at 64 only with
-/// a refine walk (and 0.9765 at 64 with the earlier descent), so 128 keeps a margin to the 0.99 goal.
-pub const DEFAULT_EF: usize = 128;
+/// a refine walk (and 0.9765 at 64 with the earlier descent). With 4-bit walks and the refine step, 96
+/// gave 0.9955 / 0.999 on two query sets (128: 0.997 / 1.0) for 12–17% lower p50: the unfiltered tail
+/// was the one nearest the 1 ms goal, and 96 keeps a margin to the 0.99 one.
+pub const DEFAULT_EF: usize = 96;
+
+/// Seeds of a global-graph walk taken from the entry table. Measured at 1M rows (docs/BENCHMARKS.md,
+/// Index): 32 gave the recall@10 of 64 with and without `ef` 96, 3–8% lower p50.
+pub const DEFAULT_UPPER_EF: usize = 32;
 
 /// Starting `ef` of a task-graph walk. Measured at 1M rows (docs/BENCHMARKS.md, Index): at 10% / 33%
 /// selectivity 64 gave recall@10 0.999 / 0.9985 at p99 1.27 / 2.42 ms, 128 gave 1.0 / 0.9995 at ~2 / ~5 ms.

@@ -267,6 +267,7 @@ impl Index {
             links: crate::links::Links::empty(),
             task_links: Vec::new(),
             quant: crate::quant::QuantMatrix::of(&[], h.dim),
+            quant4: crate::quant4::Quant4Matrix::of(&[], h.dim),
             params: h.graph,
             planner: PlannerConfig::default(),
         };

@@ -86,6 +86,9 @@ fn filtered_recall_and_count_at_several_selectivities() {
                 Some(Plan::TaskGraphs),
             ),
             (PlannerConfig { rescore: 0, refine_int8_scan: false, ..Default::default() }, Some(Plan::Graph)),
+            // 8-bit walks (the default ranks by 4-bit codes).
+            (PlannerConfig { walk_bits: 8, task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
+            (PlannerConfig { walk_bits: 8, ..Default::default() }, Some(Plan::Graph)),
         ] {
             index.planner = planner;
             let (mut hit, mut want) = (0, 0);

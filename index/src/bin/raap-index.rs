@@ -228,6 +228,9 @@ struct PlannerArgs {
     /// Planner: rows an int8 walk re-scores in f32, at least k; 0 for all (list).
     #[arg(long, value_delimiter = ',')]
     rescore: Vec<usize>,
+    /// Planner: bits per code of int8 walks' ranking, 4 or 8 (list).
+    #[arg(long, value_delimiter = ',')]
+    walk_bits: Vec<u8>,
     /// Planner: the refine step scans tasks without a graph by int8 codes (list of true/false).
     #[arg(long, value_delimiter = ',')]
     refine_int8_scan: Vec<bool>,
@@ -293,6 +296,7 @@ impl PlannerArgs {
         g = expand(g, &self.probe_ef, |p, v| p.probe_ef = v);
         g = expand(g, &self.refine_ef, |p, v| p.refine_ef = v);
         g = expand(g, &self.rescore, |p, v| p.rescore = v);
+        g = expand(g, &self.walk_bits, |p, v| p.walk_bits = v);
         g = expand(g, &self.probe_from_table, |p, v| p.probe_from_table = v);
         g = expand(g, &self.refine_int8_scan, |p, v| p.refine_int8_scan = v);
         g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
