@@ -30,6 +30,16 @@ impl<T: Pod> HugeVec<T> {
         HugeVec { map: Some(map), len, _t: PhantomData }
     }
 
+    /// Records `rows` of `src` (record r is `src[r·stride..(r + 1)·stride]`), in that order, back to back.
+    pub fn gather(src: &[T], stride: usize, rows: &[u32]) -> HugeVec<T> {
+        let mut v = HugeVec::zeroed(rows.len() * stride);
+        for (rec, &r) in v.as_mut_slice().chunks_exact_mut(stride.max(1)).zip(rows) {
+            let s = r as usize * stride;
+            rec.copy_from_slice(&src[s..s + stride]);
+        }
+        v
+    }
+
     /// A copy of `items`.
     pub fn from_slice(items: &[T]) -> HugeVec<T> {
         let mut v = HugeVec::zeroed(items.len());

@@ -187,12 +187,8 @@ impl Index {
             seeds
         };
         if self.planner.walk_bits == 4 {
-            let (q4, on) = (&q.codes4, self.planner.prefetch);
-            let prefetch_4 = |r: u32| {
-                if on {
-                    self.quant4.prefetch(r)
-                }
-            };
+            let q4 = &q.codes4;
+            // A graph over a subset of the rows reads its own node-ordered copy (no node → row lookup).
             if let Some(c4) = links.codes4() {
                 let prefetch_node = |n: u32| {
                     if on {
@@ -201,6 +197,11 @@ impl Index {
                 };
                 return links.search_nodes(|n| c4.sim(n, q4), prefetch_node, seeds, ef, upper_ef);
             }
+            let prefetch_4 = |r: u32| {
+                if on {
+                    self.quant4.prefetch(r)
+                }
+            };
             return links.search_by(|r| self.quant4.sim(r, q4), prefetch_4, seeds, ef, upper_ef);
         }
         links.search_by(|r| self.quant.sim(r, qq), prefetch_i8, seeds, ef, upper_ef)
@@ -208,7 +209,8 @@ impl Index {
 
     /// Rows of a walk's results re-scored exactly in f32: int8 walks rank by approximate similarities, so
     /// the first `keep` of `found` (best first by those) are re-scored, re-sorted and kept; the rest are
-    /// dropped, so every row returned carries its exact similarity. f32 walks are exact already.
+    /// dropped, so every row returned carries its exact similarity (4-bit walks' rows are all re-scored in
+    /// int8 first). f32 walks are exact already.
     fn rescore(&self, q: &Query, found: &mut Vec<Scored>, keep: usize) {
         if !self.planner.int8_walk {
             found.truncate(keep);
@@ -251,7 +253,8 @@ impl Index {
         if self.planner.walk_bits == 4 { TableQuery::Bits4(&q.codes4) } else { TableQuery::Int8(&q.codes) }
     }
 
-    /// A unit query with its int8 codes, made once per search for every walk and scan.
+    /// A unit query with its int8 (and, for 4-bit walks, 4-bit) codes, made once per search for every walk
+    /// and scan.
     fn query_of<'a>(&self, unit: &'a [f32]) -> Query<'a> {
         let codes4 = if self.planner.walk_bits == 4 { self.quant4.query(unit) } else { Quant4Query::none() };
         Query { unit, codes: self.quant.query(unit), codes4 }

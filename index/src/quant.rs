@@ -73,11 +73,7 @@ impl QuantMatrix {
 
     /// A matrix of the records of `rows` (in that order), for sequential scans of a sample.
     pub fn subset(&self, rows: &[u32]) -> QuantMatrix {
-        let mut bytes = HugeVec::zeroed(rows.len() * self.stride);
-        for (rec, &r) in bytes.chunks_exact_mut(self.stride).zip(rows) {
-            let s = r as usize * self.stride;
-            rec.copy_from_slice(&self.bytes[s..s + self.stride]);
-        }
+        let bytes = HugeVec::gather(&self.bytes, self.stride, rows);
         QuantMatrix { dim: self.dim, stride: self.stride, step: self.step.clone(), bytes }
     }
 

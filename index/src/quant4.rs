@@ -76,10 +76,7 @@ impl Quant4Matrix {
 
     /// A matrix of the records of `rows` (in that order), scored with the same query codes.
     pub fn subset(&self, rows: &[u32]) -> Quant4Matrix {
-        let mut bytes = HugeVec::zeroed(rows.len() * self.stride);
-        for (rec, &r) in bytes.chunks_exact_mut(self.stride).zip(rows) {
-            rec.copy_from_slice(self.record(r));
-        }
+        let bytes = HugeVec::gather(&self.bytes, self.stride, rows);
         Quant4Matrix { stride: self.stride, mean: self.mean.clone(), step: self.step.clone(), bytes }
     }
 
