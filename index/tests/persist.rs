@@ -105,6 +105,13 @@ fn build_open_grow_and_refuse() {
     expect_refused(root, "built for image model \"clip-vit-b32\"");
     std::fs::write(&header_path, &good).unwrap();
 
+    // So is one of another dimension under the same model id.
+    let wide = good.replace(&format!("\"dim\": {DIM}"), &format!("\"dim\": {}", DIM * 2));
+    assert_ne!(wide, good);
+    std::fs::write(&header_path, wide).unwrap();
+    expect_refused(root, &format!("({}-d), the memory holds \"test-image-model\" ({DIM}-d)", DIM * 2));
+    std::fs::write(&header_path, &good).unwrap();
+
     // A memory rewritten (not just grown) is refused, and a full build fixes it.
     let other = tempfile::tempdir().unwrap();
     add_part(other.path(), &part(1000, 10));
