@@ -297,9 +297,10 @@ fn build_or_reuse(n: usize, rows: NewRows, cfg: &BenchConfig) -> Result<(Index, 
 /// A planner variant's row label: its settings.
 pub fn planner_label(p: &PlannerConfig) -> String {
     format!(
-        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{}{} refine {}{}{}{} ef {} probe {}{}{}",
+        "planner exact≤{} task exact≤{}{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{}{} refine {}{}{}{} ef {} probe {}{}{}",
         p.exact_max_rows,
         p.task_exact_max_rows,
+        if p.task_int8_scan { " (int8 scan)" } else { "" },
         p.graph_min_fraction,
         p.ef,
         p.task_ef,

@@ -539,9 +539,22 @@ impl Index {
             stats.ef = stats.ef.max(wide);
             let global = || self.walk(&self.links, q, &table_seeds, wide, self.planner.upper_ef);
             let (mut found, scored) = if !ahead.is_empty() && refined.is_none() {
-                let mut side = SearchStats { rows_scored: 0, graph_tries: 0, ef: 0, ..*stats };
-                let (walked, side_found) =
-                    rayon::join(global, || self.search_task_graphs(q, &ahead, &table_rows, k, true, &mut side));
+                // Through `par` rather than `rayon::join`, which from the caller's thread would hand both
+                // walks to the pool and wait for its workers to wake (see par.rs).
+                let base = SearchStats { rows_scored: 0, graph_tries: 0, ef: 0, ..*stats };
+                let mut pieces = par::run_all(2, self.planner.inline_walks, |i| match i {
+                    0 => Ahead::Global(global()),
+                    _ => {
+                        let mut side = base;
+                        let found = self.search_task_graphs(q, &ahead, &table_rows, k, true, &mut side);
+                        Ahead::Refined(found, side)
+                    }
+                });
+                let (Some(Ahead::Refined(side_found, side)), Some(Ahead::Global(walked))) =
+                    (pieces.pop(), pieces.pop())
+                else {
+                    unreachable!("run_all returns its pieces in order")
+                };
                 stats.graph_tries += side.graph_tries;
                 stats.rows_scored += side.rows_scored;
                 stats.exact_fallback |= side.exact_fallback;
@@ -614,7 +627,8 @@ impl Index {
     /// walks and the scan run on rayon's pool (each is independent; the merge is the same).
     /// `seeds` (sorted or not) start each walk on layer 0 where they are nodes of its graph.
     /// `refining` (the refine step, which improves an approximate answer): every task with a graph walks it,
-    /// and with `refine_int8_scan` the others are scanned by int8 codes (see [`Index::scan_int8`]).
+    /// and with `refine_int8_scan` the others are scanned by int8 codes (see [`Index::scan_int8`]); outside
+    /// the refine step `task_int8_scan` says the same.
     fn search_task_graphs(
         &self,
         q: &Query,
@@ -634,7 +648,8 @@ impl Index {
                 None => small.push(rows),
             }
         }
-        let int8_scan = refining && self.planner.refine_int8_scan && self.planner.int8_walk;
+        let int8_scan = self.planner.int8_walk
+            && if refining { self.planner.refine_int8_scan } else { self.planner.task_int8_scan };
         let scan = || {
             if int8_scan {
                 self.scan_int8(q, &small, k)
@@ -789,6 +804,13 @@ const PREFETCH_SCAN: usize = 4;
 enum Piece {
     Walk(TaskWalk),
     Scan(Vec<Scored>),
+}
+
+/// The two pieces of a global search with refine-ahead: the global walk (rows, rows scored) and the
+/// refine walks of the guessed tasks with their stats.
+enum Ahead {
+    Global((Vec<Scored>, u32)),
+    Refined(Vec<Scored>, SearchStats),
 }
 
 /// What one task graph's walk returned.

@@ -50,6 +50,10 @@ pub struct PlannerConfig {
     /// The refine step scans a task without a graph by its int8 codes and re-scores the best in f32 (not an
     /// exact f32 scan).
     pub refine_int8_scan: bool,
+    /// The task-graphs plan scans its tasks without a graph (or small enough to scan) by their int8 codes
+    /// and re-scores the best in f32, as `refine_int8_scan` does. (The exact plan, ≤ `exact_max_rows`
+    /// allowed rows, always scans in f32.)
+    pub task_int8_scan: bool,
     /// First `ef` of the refine step's task-graph walks.
     pub refine_ef: usize,
     /// int8 walks of the global graph start on layer 0 from the `upper_ef` rows of its entry table most
@@ -98,6 +102,7 @@ impl Default for PlannerConfig {
             refine_seeded: true,
             refine_ef: DEFAULT_REFINE_EF,
             refine_int8_scan: true,
+            task_int8_scan: true,
             // Measured at 1M rows unfiltered (docs/BENCHMARKS.md, Index): p50 1.2 vs 1.4 ms, but p99 2.7–3.1
             // vs 2.0–2.1 ms (the goal is p99): waking a pool thread from the caller's costs the tail.
             refine_ahead: false,
@@ -112,8 +117,9 @@ impl Default for PlannerConfig {
             table_min: 64,
             table_max: 2048,
             // Measured at 1M rows (docs/BENCHMARKS.md, Index), with task_upper_ef 8: at 36% 12 gave the recall@10
-            // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one.
-            probe_ef: 12,
+            // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one. On 2026-12-18's
+            // slower machine 8 kept the recall@10 of 12 (0.9990 at 33%) for 5% fewer rows and 15% less time.
+            probe_ef: 8,
             // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.07–0.2
             // ms higher: the table scan runs before the parallel walks, on one core.
             probe_from_table: false,

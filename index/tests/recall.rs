@@ -73,13 +73,14 @@ fn filtered_recall_and_count_at_several_selectivities() {
             ),
             // Refine walks beside the global walk, of two tasks.
             (PlannerConfig { refine_ahead: true, refine_tasks: 2, ..Default::default() }, Some(Plan::Graph)),
-            // Probes from the global entry table, every walk's rows re-scored, the refine step's small tasks
-            // scanned in f32.
+            // Probes from the global entry table, every walk's rows re-scored, small tasks scanned in f32
+            // (in the refine step and the task-graphs plan).
             (
                 PlannerConfig {
                     probe_from_table: true,
                     rescore: 0,
                     refine_int8_scan: false,
+                    task_int8_scan: false,
                     task_exact_max_rows: 0,
                     ..Default::default()
                 },

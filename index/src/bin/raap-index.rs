@@ -234,6 +234,9 @@ struct PlannerArgs {
     /// Planner: the refine step scans tasks without a graph by int8 codes (list of true/false).
     #[arg(long, value_delimiter = ',')]
     refine_int8_scan: Vec<bool>,
+    /// Planner: the task-graphs plan scans tasks without a graph by int8 codes (list of true/false).
+    #[arg(long, value_delimiter = ',')]
+    task_int8_scan: Vec<bool>,
     /// Planner: probes start from their task's rows of the global entry table (list of true/false).
     #[arg(long, value_delimiter = ',')]
     probe_from_table: Vec<bool>,
@@ -299,6 +302,7 @@ impl PlannerArgs {
         g = expand(g, &self.walk_bits, |p, v| p.walk_bits = v);
         g = expand(g, &self.probe_from_table, |p, v| p.probe_from_table = v);
         g = expand(g, &self.refine_int8_scan, |p, v| p.refine_int8_scan = v);
+        g = expand(g, &self.task_int8_scan, |p, v| p.task_int8_scan = v);
         g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
         g = expand(g, &self.table_stride, |p, v| p.table_stride = v);
         g = expand(g, &self.table_max, |p, v| p.table_max = v);
