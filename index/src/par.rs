@@ -128,7 +128,7 @@ unsafe fn take_erased<T: Send, F: Fn(usize) -> T + Sync>(p: *const ()) {
 fn send_helper<T: Send, F: Fn(usize) -> T + Sync>(gate: Arc<Gate>, pieces: &Pieces<T, F>) {
     let erased = Erased { pieces: pieces as *const Pieces<T, F> as *const (), take: take_erased::<T, F> };
     rayon::spawn(move || {
-        let erased = erased;
+        let erased = erased; // the whole (Send) struct, not its raw-pointer fields one by one
         if gate.state.compare_exchange(IDLE, RUNNING, Ordering::AcqRel, Ordering::Acquire).is_err() {
             return; // called off: the caller did every piece and may be gone
         }
