@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use raap_index::bench::{BenchConfig, pick_tasks, synth_with_queries};
+use raap_index::bench::{BenchConfig, pick_tasks, quantile, synth_with_queries};
 use raap_index::{Index, PlannerConfig};
 
 fn main() {
@@ -65,8 +65,4 @@ fn main() {
 fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(f64::total_cmp);
     v
-}
-
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }

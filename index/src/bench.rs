@@ -352,7 +352,8 @@ fn rss_mb() -> f64 {
         .map_or(0.0, |kb| kb / 1024.0)
 }
 
-fn quantile(sorted_ms: &[f64], q: f64) -> f64 {
+/// The `q` quantile (0–1) of ascending `sorted_ms`, nearest rank.
+pub fn quantile(sorted_ms: &[f64], q: f64) -> f64 {
     sorted_ms[((sorted_ms.len() - 1) as f64 * q).round() as usize]
 }
 
