@@ -10,6 +10,7 @@ pub mod hoi4d;
 pub mod npy;
 pub mod pickle;
 pub mod ram_pkl;
+pub mod test_support;
 pub mod tfrecord;
 pub mod video;
 

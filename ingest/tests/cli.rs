@@ -63,7 +63,10 @@ fn ram_fixture(root: &Path) -> Vec<RamTruth> {
         entries.push(entry);
         truth.push((name, contact, [c, s], crop));
     }
-    write_ram_pkl(&root.join("open_drawer/open_drawer_new.pkl"), &entries, NumpyModule::Core).unwrap();
+    // RAM's released layout: one demonstration per file.
+    for (i, entry) in entries.iter().enumerate() {
+        write_ram_pkl(&root.join(format!("open_drawer_{i}/open_drawer_new.pkl")), entry, NumpyModule::Core).unwrap();
+    }
     // Protocol 2: GLOBAL 'os system', then STOP: must be refused, never executed.
     std::fs::create_dir_all(root.join("evil")).unwrap();
     std::fs::write(root.join("evil/evil_new.pkl"), b"\x80\x02cos\nsystem\nq\x00.").unwrap();
@@ -105,6 +108,36 @@ fn ram_pickles_end_to_end() {
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("skipped duplicates 3") && text.contains("entries written    0"), "{text}");
     assert_eq!(MemoryDir::open(&mem).unwrap().entries().unwrap().len(), 3);
+}
+
+/// A pickle that Python's `pickle` wrote with numpy arrays in RAM's released layout (a 1280×720 frame) ingests
+/// into one entry whose direction, crop contact and frame contact are the fixture's.
+#[test]
+fn ram_pickle_written_by_python() {
+    let dir = tempfile::tempdir().unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../formats/tests/fixtures/make_ram_pkl.py");
+    let py = raap_formats::test_support::numpy_python();
+    let o = Command::new(py).arg(&script).arg(dir.path()).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let truth: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("truth.json")).unwrap()).unwrap();
+    let t = &truth["demonstrations"][0];
+    let pkl = dir.path().join(t["file"].as_str().unwrap());
+    let mem = dir.path().join("memory");
+    let o = run(&["ram-pkl", pkl.to_str().unwrap(), "--out", mem.to_str().unwrap(), "--json"]);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    assert_eq!(json(&o)["entries_written"], 1);
+    let entries = MemoryDir::open(&mem).unwrap().entries().unwrap();
+    let e = &entries[0];
+    let xy = |v: &serde_json::Value| [v[0].as_f64().unwrap(), v[1].as_f64().unwrap()];
+    let near = |got: [f32; 2], want: [f64; 2]| (f64::from(got[0]) - want[0]).hypot(f64::from(got[1]) - want[1]) < 0.01;
+    assert!(near(e.contact_frame_px, xy(&t["contact_frame"])), "{:?} vs {}", e.contact_frame_px, t["contact_frame"]);
+    assert!(near(e.contact_crop_px, xy(&t["contact_crop"])), "{:?} vs {}", e.contact_crop_px, t["contact_crop"]);
+    assert!(angle_err(e.direction, xy(&t["direction"])) < 0.5, "{:?} vs {}", e.direction, t["direction"]);
+    let crop: Vec<u32> = t["crop"].as_array().unwrap().iter().map(|v| v.as_u64().unwrap() as u32).collect();
+    assert_eq!(e.crop_box.to_array().to_vec(), crop);
+    assert_eq!(e.task, "pick up the mug");
+    assert!(e.episode_id.ends_with(t["name"].as_str().unwrap()), "{}", e.episode_id);
 }
 
 #[test]

@@ -61,20 +61,9 @@ fn bad_files_are_clear_errors() {
     assert!(matches!(write_npy_f64(&dir.path().join("x.npy"), &[2, 2], &[1.0]), Err(NpyError::Invalid { .. })));
 }
 
-/// A Python with numpy: `RAAP_NUMPY_PYTHON`, else `python3` if it imports numpy.
-fn numpy_python() -> Option<String> {
-    let candidates = std::env::var("RAAP_NUMPY_PYTHON").into_iter().chain(["python3".to_string()]);
-    candidates
-        .into_iter()
-        .find(|py| Command::new(py).args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success()))
-}
-
 #[test]
 fn reads_and_is_read_by_real_numpy() {
-    let Some(py) = numpy_python() else {
-        eprintln!("SKIPPED reads_and_is_read_by_real_numpy: no Python with numpy (set RAAP_NUMPY_PYTHON)");
-        return;
-    };
+    let py = crate::test_support::numpy_python();
     let dir = tempfile::tempdir().unwrap();
     let theirs = dir.path().join("theirs.npy");
     let ours = dir.path().join("ours.npy");

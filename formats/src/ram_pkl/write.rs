@@ -14,30 +14,50 @@ fn array_from_rgb(img: &RgbImage) -> Value {
     Value::Array(std::sync::Arc::new(NdArray { dtype, shape, fortran_order: false, data: img.as_raw().clone() }))
 }
 
-/// The dict RAM pickles, as a [`Value`].
+fn traj_value(traj: &[[f64; 2]]) -> Value {
+    Value::List(traj.iter().map(|p| Value::Tuple(vec![Value::Float(p[0]), Value::Float(p[1])])).collect())
+}
+
+/// The dict of one demonstration, as RAM released them.
+pub fn entry_to_value(e: &RamEntry) -> Value {
+    Value::Dict(vec![
+        (Value::Str("img".into()), array_from_rgb(&e.img)),
+        (Value::Str("traj".into()), traj_value(&e.traj)),
+        (Value::Str("masked_img".into()), array_from_rgb(&e.masked_img)),
+        (Value::Str("mask".into()), array_from_rgb(&e.mask)),
+        (Value::Str("name".into()), Value::Str(e.name.clone())),
+    ])
+}
+
+/// A dict of parallel lists, one item per demonstration (the layout no released file is known to use).
 pub fn entries_to_value(entries: &[RamEntry]) -> Value {
     let list = |f: &dyn Fn(&RamEntry) -> Value| Value::List(entries.iter().map(f).collect());
     Value::Dict(vec![
         (Value::Str("img".into()), list(&|e| array_from_rgb(&e.img))),
-        (
-            Value::Str("traj".into()),
-            list(&|e| {
-                Value::List(e.traj.iter().map(|p| Value::Tuple(vec![Value::Float(p[0]), Value::Float(p[1])])).collect())
-            }),
-        ),
+        (Value::Str("traj".into()), list(&|e| traj_value(&e.traj))),
         (Value::Str("masked_img".into()), list(&|e| array_from_rgb(&e.masked_img))),
         (Value::Str("mask".into()), list(&|e| array_from_rgb(&e.mask))),
         (Value::Str("name".into()), list(&|e| Value::Str(e.name.clone()))),
     ])
 }
 
-/// Writes a RAM-layout pickle (protocol 4, traj points as numpy float64 scalars) atomically.
-pub fn write_ram_pkl(path: &Path, entries: &[RamEntry], numpy: NumpyModule) -> Result<(), FormatError> {
-    let bytes = pickle_protocol4(&entries_to_value(entries), numpy, true);
+fn write_value(path: &Path, value: &Value, numpy: NumpyModule) -> Result<(), FormatError> {
+    let bytes = pickle_protocol4(value, numpy, true);
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(|e| FormatError::io(dir, e))?;
     }
     raap_schemas::write_atomic(path, |f| std::io::Write::write_all(f, &bytes)).map_err(|e| FormatError::io(path, e))
+}
+
+/// Writes one demonstration as RAM released it (protocol 4, traj points as numpy float64 scalars),
+/// atomically.
+pub fn write_ram_pkl(path: &Path, entry: &RamEntry, numpy: NumpyModule) -> Result<(), FormatError> {
+    write_value(path, &entry_to_value(entry), numpy)
+}
+
+/// Writes a dict of parallel lists (protocol 4), atomically.
+pub fn write_ram_pkl_lists(path: &Path, entries: &[RamEntry], numpy: NumpyModule) -> Result<(), FormatError> {
+    write_value(path, &entries_to_value(entries), numpy)
 }
 
 /// An entry made the way RAM made them: crop = the mask's box ± [`CROP_MARGIN_PX`] clipped to the frame,
