@@ -34,6 +34,7 @@ APT_PACKAGES = [
     "clang", "libclang-dev",  # bindgen for the FFmpeg and HDF5 bindings
     "libavformat-dev", "libavcodec-dev", "libavutil-dev", "libswscale-dev",
     "libavfilter-dev", "libavdevice-dev",  # DROID raw / HOI4D MP4 and AVI decoding
+    "ffmpeg",  # the CLI: tests check our video reader on files FFmpeg itself encoded
     "fonts-dejavu-core",  # labels in the PNG pictures (query overlays, contact sheets)
 ]
 # Pinned so the edited DINOv2 ONNX is byte-identical (its checksum is in the manifest).

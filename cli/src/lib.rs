@@ -5,10 +5,12 @@
 //! - indicatif progress bars on stderr for long work, hidden when stderr is not a terminal.
 
 mod exit;
+mod home;
 mod output;
 mod progress;
 
 pub use exit::{EXIT_FAILURE, EXIT_OK, EXIT_USAGE, UsageError, run_main};
+pub use home::find_raap_home;
 pub use output::{OutputArgs, emit};
 pub use progress::{bar, spinner};
 

@@ -13,9 +13,10 @@
 //!   is commanded `lead_m` ahead of the held point along the direction (rate-limited), so a blocked motion
 //!   (a wrong direction, a drawer pushed shut) stalls instead of tearing the grasp.
 
-use crate::grasp::Grasp;
 use mujoco_rs::prelude::*;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use raap_geometry::smoothstep;
+use raap_lift::grasp::Grasp;
 use raap_sim::ik::{Ik, Pose};
 use raap_sim::objects::Articulation;
 use raap_sim::{Renderer, RgbdFrame, Sim};
@@ -127,11 +128,6 @@ pub struct GraspPlan {
 
 fn lerp_q(a: &[f64; 6], b: &[f64; 6], s: f64) -> [f64; 6] {
     std::array::from_fn(|i| a[i] + (b[i] - a[i]) * s)
-}
-
-fn smoothstep(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    x * x * (3.0 - 2.0 * x)
 }
 
 /// The geoms the path check compares: the robot's colliding geoms, and the table's and the object's.

@@ -1,17 +1,18 @@
 //! One trial: build the scene for (task, seed), render what the robot sees, get a 2D affordance, lift it,
 //! sample grasps, plan, execute, judge.
 
-use crate::cloud::{DepthView, ObjectCloud};
 use crate::error::{ExecError, Result};
 use crate::execute::{ExecOptions, Outcome, Planner, Recorder, execute, success_threshold};
-use crate::grasp::{Grasp, GripperSpec, sample_grasps};
-use crate::lift::{Affordance3d, LiftOptions, lift};
 use image::GrayImage;
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
+use raap_geometry::dominant_direction;
+use raap_lift::cloud::{DepthView, ObjectCloud};
+use raap_lift::grasp::{Grasp, GripperSpec, sample_grasps};
+use raap_lift::lift::{Affordance3d, LiftOptions, lift};
 use raap_sim::demo::contact_pose_at;
 use raap_sim::ik::{Ik, Pose};
 use raap_sim::robot::HOME_Q;
-use raap_sim::{PinholeCamera, Renderer, RgbdFrame, RobotFiles, SceneSpec, Sim, Task, dominant_direction};
+use raap_sim::{PinholeCamera, Renderer, RgbdFrame, RobotFiles, SceneSpec, Sim, Task};
 use serde::Serialize;
 
 /// A 2D affordance: contact pixel (x right, y down, full frame) and unit image direction.
@@ -76,12 +77,13 @@ pub fn ground_truth(scene: &TrialScene) -> Result<Affordance2d> {
     let obj = &scene.sim.spec.object;
     let g = obj.grasp;
     let p0 = Pose { pos: Vector3::from(g.point_m), rot: nalgebra::Rotation3::identity() };
-    let path: Vec<Vector2<f64>> = (0..=12)
+    let path: Vec<[f64; 2]> = (0..=12)
         .filter_map(|k| scene.camera.project(contact_pose_at(&obj.articulation, &p0, k as f64 / 12.0).pos))
+        .map(|p| [p.x, p.y])
         .collect();
     let c = scene.camera.project(p0.pos).ok_or_else(|| ExecError::Input("the contact is behind the camera".into()))?;
     let d = dominant_direction(&path, 1.0).ok_or_else(|| ExecError::Input("the planned path spans < 1 px".into()))?;
-    Ok(Affordance2d { contact_px: [c.x, c.y], direction_px: [d.x, d.y] })
+    Ok(Affordance2d { contact_px: [c.x, c.y], direction_px: d })
 }
 
 /// Everything one trial did.

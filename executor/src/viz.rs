@@ -3,14 +3,12 @@
 
 use crate::trial::TrialReport;
 use image::{Rgb, RgbImage};
-use imageproc::drawing::{draw_filled_circle_mut, draw_line_segment_mut};
+use imageproc::drawing::draw_filled_circle_mut;
 use nalgebra::Vector3;
 use raap_sim::{PinholeCamera, RgbdFrame};
 
 fn line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
-    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)] {
-        draw_line_segment_mut(img, (a.0 + dx, a.1 + dy), (b.0 + dx, b.1 + dy), c);
-    }
+    raap_geometry::draw::line(img, [a.0, a.1], [b.0, b.1], 2, c);
 }
 
 /// The annotated first frame.

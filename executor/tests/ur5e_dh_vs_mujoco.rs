@@ -2,7 +2,7 @@
 
 use mujoco_rs::prelude::*;
 use nalgebra::Vector3;
-use raap_executor::kinematics::Chain;
+use raap_lift::kinematics::Chain;
 use raap_sim::{RobotFiles, SceneSpec, Sim, Task};
 use rand::SeedableRng;
 

@@ -11,12 +11,12 @@ use raap_models::{ImageEncoder, ModelError, Segmenter, TextEncoder};
 use raap_schemas::{MemoryEntry, MemoryMeta, entry_id, task_key};
 use rayon::prelude::*;
 
-use crate::crop::{CropParams, ObjectCrop, binarize, crop_from_hint, crop_from_mask, nonzero};
-use crate::direction::{DirectionFit, DirectionParams, fit_direction};
 use crate::embed::embed_crops;
 use crate::output::{MemoryOut, OutputError, RejectRecord};
-use crate::png;
 use crate::summary::{Summary, timed};
+use raap_geometry::crop::{CropParams, ObjectCrop, binarize, crop_from_hint, crop_from_mask, nonzero};
+use raap_geometry::direction::{DirectionFit, DirectionParams, fit_direction};
+use raap_geometry::png;
 
 /// The three models ingest runs.
 pub struct Models {

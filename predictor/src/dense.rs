@@ -1,4 +1,4 @@
-//! Contact transfer by dense correspondence (RAAP.md "Contact transfer").
+//! Contact transfer by dense correspondence (the RAAP paper, "Contact transfer").
 //!
 //! Dense features are the backbone's patch tokens, each L2-normalised (so no token's norm dominates an
 //! interpolation), read at any sub-patch point by bilinear interpolation. The reference feature is the mean

@@ -1,22 +1,15 @@
-//! RAAP's predictor: the contact from the top-1 reference by dense correspondence ([`dense`]), and the
-//! direction from the retrieval-augmented alignment model over K references ([`model`]), trained with the
-//! paper's protocol on cached frozen-backbone tokens ([`cache`], [`train`]) and evaluated as the paper's
-//! tables ([`experiment`], [`tables`]).
+//! RAAP's predictor as a query needs it: the contact from the top-1 reference by dense correspondence
+//! ([`dense`]), the direction from the retrieval-augmented alignment model over K references ([`model`],
+//! [`predict`]: checkpoints and inference), the frozen-backbone token cache ([`cache`]) and the RAM-style
+//! direction ([`ram`]). Training, experiments and the paper's tables are the lab's (`raap-lab`).
 
 pub mod cache;
 pub mod dense;
 mod error;
-pub mod experiment;
-pub mod fixture;
 pub mod model;
 mod nn;
-pub mod plot;
 pub mod predict;
-pub mod rng;
-pub mod run;
-pub mod tables;
-pub mod train;
-pub mod warp_check;
+pub mod ram;
 
 pub use dense::{DenseFeatures, Transfer, TransferOptions, crop_px_to_frame, transfer_contact};
 pub use error::{PredictorError, Result};

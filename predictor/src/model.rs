@@ -1,4 +1,4 @@
-//! The retrieval-augmented alignment model (RAAP.md "Direction"), in candle.
+//! The retrieval-augmented alignment model (the RAAP paper, "Direction"), in candle.
 //!
 //! Tokens (N×T backbone features, pooled) are projected to width d and get a learnable position embedding
 //! **(raap)** (pooled DINOv2 tokens carry little absolute position, and a direction is a spatial quantity).
@@ -12,7 +12,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::Result;
 use crate::nn::{Attention, EncoderLayer, Ln, Mlp};
-use crate::rng::Rng;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 /// Which of the dual weights are on. Both off is the "uniform weights" ablation (ŵ_k = 1/K).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -134,7 +136,7 @@ impl AlignmentModel {
     }
 
     fn init_weights(&self, seed: u64) -> Result<()> {
-        let mut rng = Rng::new(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let data = self.varmap.data().lock().expect("varmap lock");
         let mut names: Vec<&String> = data.keys().collect();
         names.sort();
@@ -143,10 +145,10 @@ impl AlignmentModel {
             let dims = var.dims().to_vec();
             let n: usize = dims.iter().product();
             let values: Vec<f32> = if name.ends_with("_emb") {
-                (0..n).map(|_| 0.02 * rng.normal()).collect()
+                (0..n).map(|_| 0.02 * rng.sample::<f32, _>(StandardNormal)).collect()
             } else if dims.len() == 2 {
                 let bound = 1.0 / (dims[1] as f32).sqrt();
-                (0..n).map(|_| bound * (2.0 * rng.f32() - 1.0)).collect()
+                (0..n).map(|_| bound * (2.0 * rng.random::<f32>() - 1.0)).collect()
             } else if name.ends_with(".bias") {
                 vec![0.0; n]
             } else {

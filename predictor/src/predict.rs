@@ -26,7 +26,7 @@ pub struct Prediction {
 }
 
 /// Rows of `v` (each `n`×`t`) stacked into a tensor of shape `shape`, checking the length.
-pub(crate) fn tensor(v: Vec<f32>, shape: &[usize]) -> Result<Tensor> {
+pub fn tensor(v: Vec<f32>, shape: &[usize]) -> Result<Tensor> {
     let n: usize = shape.iter().product();
     if v.len() != n {
         return Err(PredictorError::Input(format!("{} floats for shape {shape:?}", v.len())));

@@ -5,8 +5,8 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use image::{GrayImage, Luma, RgbImage};
+use raap_geometry::crop::{CropParams, ObjectCrop, binarize, crop_from_mask, nonzero};
 use raap_index::{Index, TaskFilterConfig, TaskMatch};
-use raap_ingest::crop::{CropParams, ObjectCrop, binarize, crop_from_mask, nonzero};
 use raap_models::{
     BertTextEncoder, ImageEncoder, ModelsConfig, OnnxImageEncoder, OnnxSegmenter, Segmenter, SegmenterSpec, TextEncoder,
 };
@@ -60,7 +60,8 @@ pub enum DirectionMethod {
     Ram,
 }
 
-/// RAM-style direction of the query from the top-1 reference `top`.
+/// RAM-style direction of the query from the top-1 reference `top`, in frame pixels (as memory directions
+/// are); the reference's own direction if the transferred points collapse.
 fn ram_direction(
     top: &MemoryEntry,
     q_dense: &DenseFeatures,
@@ -68,21 +69,12 @@ fn ram_direction(
     opts: &TransferOptions,
     query_crop: &ObjectCrop,
 ) -> Result<[f32; 2], QueryError> {
-    let [cw, ch] = t_dense.source_size();
-    let b = &top.crop_box;
-    let (sx, sy) = (cw as f32 / b.width() as f32, ch as f32 / b.height() as f32);
-    let pts = top
-        .trajectory_px
-        .iter()
-        .map(|p| {
-            let c = [(p[0] - b.x0 as f32) * sx, (p[1] - b.y0 as f32) * sy];
-            // Back to frame pixels before the fit, as memory directions are in frame pixels.
-            let size = [query_crop.crop.width(), query_crop.crop.height()];
-            transfer_contact(q_dense, t_dense, c, opts)
-                .map(|t| crop_px_to_frame(&query_crop.crop_box, size, t.query_px))
-        })
-        .collect::<Result<Vec<_>, _>>()?;
-    Ok(raap_predictor::experiment::fit_direction(&pts).unwrap_or(top.direction))
+    let size = [query_crop.crop.width(), query_crop.crop.height()];
+    let pts: Vec<[f32; 2]> = raap_predictor::ram::transfer_trajectory(top, q_dense, t_dense, opts)?
+        .into_iter()
+        .map(|p| crop_px_to_frame(&query_crop.crop_box, size, p))
+        .collect();
+    Ok(raap_predictor::ram::direction_of(&pts).unwrap_or(top.direction))
 }
 
 /// Where to find what the engine loads.
@@ -126,6 +118,10 @@ pub struct Answer {
     pub references: Vec<ReferenceOut>,
     /// Milliseconds per stage.
     pub timings_ms: BTreeMap<&'static str, f64>,
+    /// The answer in 3D, when the query came with depth and intrinsics.
+    pub lifted: Option<crate::lift3d::Answer3d>,
+    /// Why the answer could not be lifted (no depth at the contact, too few object points), if so.
+    pub lift_error: Option<String>,
 }
 
 pub struct Engine {
@@ -341,6 +337,20 @@ impl Engine {
             .collect();
         let d = pred.direction;
         let b = crop.crop_box;
+        let (mut lifted, mut lift_error) = (None, None);
+        if let Some(depth) = &q.depth {
+            let t = Instant::now();
+            let mut mask = GrayImage::new(q.image.width(), q.image.height());
+            image::imageops::replace(&mut mask, &crop.mask, i64::from(b.x0), i64::from(b.y0));
+            match crate::lift3d::lift_answer(depth, &mask, contact_px, d) {
+                Ok(l) => lifted = Some(l),
+                Err(e) => {
+                    tracing::warn!("the answer is not lifted to 3D: {e}");
+                    lift_error = Some(e.to_string());
+                }
+            }
+            timings.insert("lift_3d", ms_since(t));
+        }
         let answer = Answer {
             task: q.task.clone(),
             contact_px,
@@ -351,6 +361,8 @@ impl Engine {
             matched_tasks: filter.matches.clone(),
             references,
             timings_ms: timings,
+            lifted,
+            lift_error,
         };
         Ok((answer, crop))
     }

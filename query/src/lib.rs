@@ -2,10 +2,14 @@
 //! reference by dense correspondence and the post-contact direction from the alignment model over the K
 //! task-filtered nearest references — with the references, per-stage timings and a picture.
 //!
+//! With the frame's depth and intrinsics ([`lift3d`]) the answer is also lifted to 3D: the contact in
+//! metres and the unit 3D direction, in the camera frame and, given `world_from_camera`, the world frame.
+//!
 //! [`Engine`] keeps the memory, index, models and checkpoint loaded; `raap-query serve` holds one behind a
 //! Unix socket so repeated queries skip the start-up ([`serve`]).
 
 mod engine;
+pub mod lift3d;
 pub mod request;
 pub mod serve;
 pub mod viz;
@@ -28,5 +32,6 @@ pub fn picture(engine: &Engine, query: &image::RgbImage, answer: &Answer) -> Res
         })
         .collect();
     let caption = format!("{}: {:.0}°  (contact score {:.2})", answer.task, answer.angle_deg, answer.contact_score);
-    Ok(viz::overlay(query, answer.contact_px, answer.direction, &caption, &tiles))
+    let lifted = answer.lifted.as_ref().map(|l| l.direction_reprojected_px.map(|v| v as f32));
+    Ok(viz::overlay(query, answer.contact_px, answer.direction, lifted, &caption, &tiles))
 }

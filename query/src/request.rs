@@ -19,6 +19,10 @@ pub enum RequestError {
     K(usize, usize),
     #[error("task is empty")]
     EmptyTask,
+    #[error(transparent)]
+    Depth(#[from] crate::lift3d::DepthInputError),
+    #[error("--depth needs --intrinsics (and --intrinsics and --world-from-camera need --depth)")]
+    DepthArgs,
 }
 
 /// How the object in the query image is found.
@@ -39,6 +43,8 @@ pub struct Query {
     pub task: String,
     pub k: usize,
     pub region: Region,
+    /// Depth, intrinsics and pose: with them the answer is also lifted to 3D.
+    pub depth: Option<crate::lift3d::DepthInput>,
 }
 
 /// A query as JSON over the serve socket (paths on this machine).
@@ -54,6 +60,15 @@ pub struct QueryFiles {
     pub bbox: Option<String>,
     #[serde(default)]
     pub viz: Option<PathBuf>,
+    /// 16-bit PNG depth (mm), frame-sized: lifts the answer to 3D (needs `intrinsics`).
+    #[serde(default)]
+    pub depth: Option<PathBuf>,
+    /// Intrinsics JSON (px).
+    #[serde(default)]
+    pub intrinsics: Option<PathBuf>,
+    /// Row-major 4×4 `world_from_camera` JSON: the 3D answer also in the world (robot base) frame.
+    #[serde(default)]
+    pub world_from_camera: Option<PathBuf>,
 }
 
 pub fn default_k() -> usize {
@@ -116,7 +131,12 @@ impl QueryFiles {
             (None, Some(b)) => Region::Box(parse_box(b, image.width(), image.height())?),
             (None, None) => Region::Segment,
         };
-        Ok(Query { image, task: self.task.clone(), k: self.k, region })
+        let depth = match (&self.depth, &self.intrinsics, &self.world_from_camera) {
+            (None, None, None) => None,
+            (Some(d), Some(k), t) => Some(crate::lift3d::DepthInput::load(d, k, t.as_deref(), image.dimensions())?),
+            _ => return Err(RequestError::DepthArgs),
+        };
+        Ok(Query { image, task: self.task.clone(), k: self.k, region, depth })
     }
 }
 
@@ -142,6 +162,9 @@ mod tests {
             mask: None,
             bbox: None,
             viz: None,
+            depth: None,
+            intrinsics: None,
+            world_from_camera: None,
         };
         assert!(q.load(8).unwrap_err().to_string().contains("/nonexistent/q.png"));
     }

@@ -3,11 +3,12 @@
 
 use ab_glyph::{FontVec, PxScale};
 use image::{Rgb, RgbImage, imageops};
-use imageproc::drawing::{draw_filled_circle_mut, draw_line_segment_mut, draw_text_mut};
+use imageproc::drawing::draw_text_mut;
 
 const FONT_PATHS: &[&str] = &["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/TTF/DejaVuSans.ttf"];
 const QUERY_COLOUR: Rgb<u8> = Rgb([230, 40, 40]);
 const REF_COLOUR: Rgb<u8> = Rgb([40, 170, 255]);
+const LIFTED_COLOUR: Rgb<u8> = Rgb([0, 230, 200]);
 const PANEL_H: u32 = 360;
 const TILE: u32 = 160;
 const LABEL_H: u32 = 40;
@@ -24,33 +25,7 @@ fn font() -> Option<FontVec> {
     FONT_PATHS.iter().find_map(|p| std::fs::read(p).ok()).and_then(|b| FontVec::try_from_vec(b).ok())
 }
 
-/// Draws an arrow from `from` along unit `dir`, `len` px long, `width` px thick.
-pub fn arrow(img: &mut RgbImage, from: [f32; 2], dir: [f32; 2], len: f32, width: i32, colour: Rgb<u8>) {
-    let to = [from[0] + dir[0] * len, from[1] + dir[1] * len];
-    let head = len.min(60.0) * 0.3;
-    let back = [-dir[0], -dir[1]];
-    let (c, s) = (0.5f32.cos(), 0.5f32.sin()); // ±~29° barbs
-    let barbs = [
-        [back[0] * c - back[1] * s, back[0] * s + back[1] * c],
-        [back[0] * c + back[1] * s, -back[0] * s + back[1] * c],
-    ];
-    for dx in -width / 2..=width / 2 {
-        for dy in -width / 2..=width / 2 {
-            let o = |p: [f32; 2]| (p[0] + dx as f32, p[1] + dy as f32);
-            draw_line_segment_mut(img, o(from), o(to), colour);
-            for b in barbs {
-                draw_line_segment_mut(img, o(to), o([to[0] + b[0] * head, to[1] + b[1] * head]), colour);
-            }
-        }
-    }
-}
-
-/// A filled dot with a white ring, visible on any background.
-pub fn dot(img: &mut RgbImage, at: [f32; 2], radius: i32, colour: Rgb<u8>) {
-    let c = (at[0].round() as i32, at[1].round() as i32);
-    draw_filled_circle_mut(img, c, radius + 2, Rgb([255, 255, 255]));
-    draw_filled_circle_mut(img, c, radius, colour);
-}
+pub use raap_geometry::draw::{arrow, dot};
 
 fn scale_to_height(img: &RgbImage, h: u32) -> (RgbImage, f32) {
     let s = h as f32 / img.height().max(1) as f32;
@@ -64,12 +39,14 @@ fn fit_tile(img: &RgbImage, side: u32) -> (RgbImage, f32) {
     (imageops::resize(img, w, h, imageops::FilterType::Triangle), s)
 }
 
-/// The overlay: query (contact in frame px, unit direction) on the left, reference tiles on the right,
-/// a caption line of text under each.
+/// The overlay: query (contact in frame px, unit direction; the lifted 3D direction projected back, when
+/// there is one, as a second, cyan arrow) on the left, reference tiles on the right, a caption line of text
+/// under each.
 pub fn overlay(
     query: &RgbImage,
     contact_px: [f32; 2],
     direction: [f32; 2],
+    lifted_direction: Option<[f32; 2]>,
     caption: &str,
     refs: &[RefTile],
 ) -> RgbImage {
@@ -80,6 +57,9 @@ pub fn overlay(
     imageops::replace(&mut canvas, &q, 0, 0);
     let c = [contact_px[0] * s, contact_px[1] * s];
     arrow(&mut canvas, c, direction, PANEL_H as f32 * 0.25, 5, QUERY_COLOUR);
+    if let Some(d) = lifted_direction {
+        arrow(&mut canvas, c, d, PANEL_H as f32 * 0.18, 3, LIFTED_COLOUR);
+    }
     dot(&mut canvas, c, 6, QUERY_COLOUR);
     let font = font();
     let text = |canvas: &mut RgbImage, x: u32, y: u32, size: f32, t: &str| {
@@ -110,16 +90,6 @@ mod tests {
     }
 
     #[test]
-    fn arrow_points_where_it_should() {
-        let mut img = RgbImage::new(100, 100);
-        arrow(&mut img, [20.0, 50.0], [1.0, 0.0], 60.0, 3, QUERY_COLOUR);
-        // Drawn to the right of the start, not to the left.
-        let right = (60..80).filter(|x| img.get_pixel(*x, 50) == &QUERY_COLOUR).count();
-        let left = (0..15).filter(|x| img.get_pixel(*x, 50) == &QUERY_COLOUR).count();
-        assert!(right > 10 && left == 0, "right {right} left {left}");
-    }
-
-    #[test]
     fn overlay_has_query_and_reference_marks() {
         let q = RgbImage::from_pixel(320, 240, Rgb([90, 90, 90]));
         let crop = RgbImage::from_pixel(80, 60, Rgb([120, 120, 120]));
@@ -131,10 +101,13 @@ mod tests {
                 label: format!("ref {i}"),
             })
             .collect();
-        let img = overlay(&q, [160.0, 120.0], [0.6, -0.8], "open drawer", &refs);
+        let img = overlay(&q, [160.0, 120.0], [0.6, -0.8], None, "open drawer", &refs);
         assert_eq!(img.height(), PANEL_H + LABEL_H);
         assert!(img.width() > 480);
         assert!(count(&img, QUERY_COLOUR) > 100);
         assert!(count(&img, REF_COLOUR) > 3 * 30);
+        assert_eq!(count(&img, LIFTED_COLOUR), 0);
+        let lifted = overlay(&q, [160.0, 120.0], [0.6, -0.8], Some([0.0, 1.0]), "open drawer", &refs);
+        assert!(count(&lifted, LIFTED_COLOUR) > 50, "the lifted direction is drawn");
     }
 }

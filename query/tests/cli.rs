@@ -100,9 +100,32 @@ fn serve_answers_like_the_one_shot_command() {
     };
     let first = ask(());
     let second = ask(());
+    let (depth, k, t) = wall_files(&f);
+    let lifted = raap_query(&[
+        "ask",
+        "--socket",
+        socket.to_str().unwrap(),
+        "--image",
+        &f.query,
+        "--task",
+        "pick up the mug",
+        "--box",
+        "20,20,220,170",
+        "--depth",
+        depth.to_str().unwrap(),
+        "--intrinsics",
+        k.to_str().unwrap(),
+        "--world-from-camera",
+        t.to_str().unwrap(),
+        "--json",
+    ]);
     server.kill().unwrap();
     let _ = server.wait();
     assert_eq!(first.status.code(), Some(0), "{}", stderr(&first));
+    assert_eq!(lifted.status.code(), Some(0), "{}", stderr(&lifted));
+    let l: serde_json::Value = serde_json::from_slice(&lifted.stdout).unwrap();
+    assert!((l["lifted"]["contact_camera_m"][2].as_f64().unwrap() - 0.8).abs() < 1e-3, "{l:#}");
+    assert!(l["lifted"]["direction_world"].is_array(), "{l:#}");
     let one_shot = raap_query(&[
         "--memory",
         &f.memory,
@@ -179,4 +202,85 @@ fn an_empty_or_missing_memory_is_refused() {
     let o = raap_query(&["--memory", empty.to_str().unwrap(), "--image", img, "--task", "open the drawer"]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("no entries"), "{}", stderr(&o));
+}
+
+/// A wall 0.8 m in front of the camera (depth PNG, mm), intrinsics fx = fy = 300 px with the principal point
+/// at the centre, and the camera 1.5 m above the world origin looking along world +x.
+fn wall_files(f: &Fixture) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let (w, h) = image::open(&f.query).unwrap().to_rgb8().dimensions();
+    let depth = f.root.join("depth.png");
+    image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_pixel(w, h, image::Luma([800])).save(&depth).unwrap();
+    let k = f.root.join("k.json");
+    let (cx, cy) = (f64::from(w) / 2.0, f64::from(h) / 2.0);
+    std::fs::write(
+        &k,
+        serde_json::json!({"fx": 300.0, "fy": 300.0, "cx": cx, "cy": cy, "width": w, "height": h}).to_string(),
+    )
+    .unwrap();
+    let t = f.root.join("t.json");
+    std::fs::write(&t, "[[0, 0, 1, 0], [-1, 0, 0, 0], [0, -1, 0, 1.5], [0, 0, 0, 1]]").unwrap();
+    (depth, k, t)
+}
+
+/// With `--depth --intrinsics --world-from-camera` the answer also holds the contact in metres (camera and
+/// world frames) and the unit 3D direction, in text, `--json` and `serve`; the picture shows the lifted
+/// direction. The scene: the photo on a wall 0.8 m in front of the camera.
+#[test]
+fn lifts_the_answer_to_3d() {
+    let f = fixture();
+    let (depth, k, t) = wall_files(&f);
+    let (w, h) = image::open(&f.query).unwrap().to_rgb8().dimensions();
+    let (fx, cx, cy) = (300.0, f64::from(w) / 2.0, f64::from(h) / 2.0);
+    let viz = f.root.join("viz3d.png");
+    let args = |json: bool| {
+        let mut a = vec![
+            "--memory",
+            &f.memory,
+            "--image",
+            &f.query,
+            "--task",
+            "pick up the cup",
+            "-k",
+            "2",
+            "--box",
+            "20,20,220,170",
+            "--depth",
+            depth.to_str().unwrap(),
+            "--intrinsics",
+            k.to_str().unwrap(),
+            "--world-from-camera",
+            t.to_str().unwrap(),
+        ];
+        if json {
+            a.extend(["--json", "--viz", viz.to_str().unwrap()]);
+        }
+        a.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let out = Command::new(env!("CARGO_BIN_EXE_raap-query")).args(args(true)).output().unwrap();
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let a: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let l = &a["lifted"];
+    let v3 = |v: &serde_json::Value| [0, 1, 2].map(|i| v[i].as_f64().unwrap());
+    let (u, v) = (a["contact_px"][0].as_f64().unwrap(), a["contact_px"][1].as_f64().unwrap());
+    let c = v3(&l["contact_camera_m"]);
+    // On the wall at 0.8 m, where the contact pixel's ray meets it (within the depth search's pixel).
+    assert!((c[2] - 0.8).abs() < 1e-3, "{c:?}");
+    assert!((c[0] - (u - cx) / fx * 0.8).abs() < 0.01 && (c[1] - (v - cy) / fx * 0.8).abs() < 0.01, "{c:?} at {u},{v}");
+    let cw = v3(&l["contact_world_m"]);
+    assert!((cw[0] - c[2]).abs() < 1e-9 && (cw[1] + c[0]).abs() < 1e-9 && (cw[2] - (1.5 - c[1])).abs() < 1e-9);
+    let d = v3(&l["direction_camera"]);
+    assert!((d.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() < 1e-9, "unit: {d:?}");
+    let dw = v3(&l["direction_world"]);
+    assert!((dw[0] - d[2]).abs() < 1e-9 && (dw[1] + d[0]).abs() < 1e-9 && (dw[2] + d[1]).abs() < 1e-9);
+    assert!(a["lift_error"].is_null() && a["timings_ms"]["lift_3d"].as_f64().is_some());
+    let img = image::open(&viz).unwrap().to_rgb8();
+    assert!(img.pixels().filter(|p| p.0 == [0, 230, 200]).count() > 20, "the lifted direction is drawn");
+
+    let out = Command::new(env!("CARGO_BIN_EXE_raap-query")).args(args(false)).output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("(camera frame)") && text.contains("(world frame)"), "{text}");
+
+    // --depth without --intrinsics is a usage error.
+    let out = raap_query(&["--memory", &f.memory, "--image", &f.query, "--task", "x", "--depth", "d.png"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
 }

@@ -16,6 +16,7 @@ use crate::scene::{CAMERA, HEIGHT, SceneSpec, WIDTH};
 use crate::task::Task;
 use mujoco_rs::prelude::*;
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use raap_geometry::smoothstep;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
@@ -138,11 +139,6 @@ impl Sim {
     pub fn pinch(&self) -> Pose {
         site_pose(&self.data, self.idx.pinch_site)
     }
-}
-
-fn smoothstep(x: f64) -> f64 {
-    let x = x.clamp(0.0, 1.0);
-    x * x * (3.0 - 2.0 * x)
 }
 
 fn lerp_q(a: &[f64; 6], b: &[f64; 6], s: f64) -> [f64; 6] {

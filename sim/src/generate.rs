@@ -95,15 +95,12 @@ pub fn write_json(path: &Path, value: &impl Serialize) -> Result<()> {
     write_file(path, &text)
 }
 
-pub fn png_bytes<P, C>(img: &image::ImageBuffer<P, C>) -> Result<Vec<u8>>
+pub fn png_bytes<P>(img: &image::ImageBuffer<P, Vec<P::Subpixel>>) -> Result<Vec<u8>>
 where
-    P: image::PixelWithColorType,
+    P: image::Pixel + image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
-    C: std::ops::Deref<Target = [P::Subpixel]>,
 {
-    let mut buf = std::io::Cursor::new(Vec::new());
-    img.write_to(&mut buf, image::ImageFormat::Png).map_err(|e| SimError::Other(format!("PNG encode: {e}")))?;
-    Ok(buf.into_inner())
+    raap_geometry::png::encode(img).map_err(|e| SimError::Other(format!("PNG encode: {e}")))
 }
 
 /// The ground-truth folder of one episode.

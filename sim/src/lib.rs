@@ -21,7 +21,7 @@ pub mod task;
 pub use camera::{CameraPlacement, PinholeCamera};
 pub use demo::{Episode, FrameState, Sim, run_episode};
 pub use error::{Result, SimError};
-pub use gt::{GroundTruth, dominant_direction};
+pub use gt::GroundTruth;
 pub use render::{Renderer, RgbdFrame};
 pub use robot::RobotFiles;
 pub use scene::SceneSpec;

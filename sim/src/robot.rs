@@ -25,15 +25,7 @@ pub const GRIPPER_BASE_BODY: &str = "g_base";
 pub const HOME_Q: [f64; 6] = [-1.5708, -1.5708, 1.5708, -1.5708, -1.5708, 0.0];
 
 fn raap_home() -> Result<PathBuf> {
-    if let Some(dir) = std::env::var_os("RAAP_HOME") {
-        return Ok(PathBuf::from(dir));
-    }
-    let cwd = std::env::current_dir().unwrap_or_default();
-    let exe = std::env::current_exe().ok().and_then(|p| p.parent().map(Path::to_path_buf));
-    std::iter::once(cwd.clone())
-        .chain(exe)
-        .find_map(|start| start.ancestors().map(|d| d.join(".raap")).find(|d| d.is_dir()))
-        .ok_or_else(|| SimError::NoHome(format!("searched above {}", cwd.display())))
+    raap_cli::find_raap_home().map_err(|cwd| SimError::NoHome(format!("searched above {}", cwd.display())))
 }
 
 /// Pose of the UR5e `base` body in world: the Menagerie file turns it half a turn about z (`quat="0 0 0 -1"`)
@@ -54,7 +46,7 @@ pub struct RobotFiles {
 
 impl RobotFiles {
     /// `$RAAP_SIM_ROBOTS` (a folder holding `universal_robots_ur5e/` and `robotiq_2f85/`), else
-    /// `<raap home>/robots`, the home found as `raap_models::home::raap_home` does (`$RAAP_HOME`, else the
+    /// `<raap home>/robots`, the home found by `raap_cli::find_raap_home` (`$RAAP_HOME`, else the
     /// nearest `.raap/` above the working directory or the executable); repeated here so this crate does not
     /// pull in the model layer (ONNX Runtime, candle) for one path.
     pub fn locate() -> Result<Self> {

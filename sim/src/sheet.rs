@@ -3,18 +3,12 @@
 
 use crate::gt::GroundTruth;
 use image::{Rgb, RgbImage, imageops};
-use imageproc::drawing::{draw_filled_circle_mut, draw_hollow_circle_mut, draw_line_segment_mut};
+use imageproc::drawing::draw_line_segment_mut;
+use raap_geometry::draw::{arrow, dot};
 
 const RED: Rgb<u8> = Rgb([230, 30, 30]);
 const YELLOW: Rgb<u8> = Rgb([255, 220, 0]);
 const CYAN: Rgb<u8> = Rgb([0, 220, 255]);
-const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
-
-fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>) {
-    for (dx, dy) in [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)] {
-        draw_line_segment_mut(img, (a.0 + dx, a.1 + dy), (b.0 + dx, b.1 + dy), c);
-    }
-}
 
 /// `img` with the contact, the direction arrow (`arrow_px` long) and the optional path drawn on it.
 pub fn overlay(img: &RgbImage, gt: &GroundTruth, path_px: Option<&[[f64; 2]]>, arrow_px: f32) -> RgbImage {
@@ -24,19 +18,10 @@ pub fn overlay(img: &RgbImage, gt: &GroundTruth, path_px: Option<&[[f64; 2]]>, a
             draw_line_segment_mut(&mut out, (w[0][0] as f32, w[0][1] as f32), (w[1][0] as f32, w[1][1] as f32), CYAN);
         }
     }
-    let c = (gt.contact_px[0] as f32, gt.contact_px[1] as f32);
-    let d = (gt.direction_px[0] as f32, gt.direction_px[1] as f32);
-    let tip = (c.0 + d.0 * arrow_px, c.1 + d.1 * arrow_px);
-    thick_line(&mut out, c, tip, YELLOW);
-    // Arrow head: two strokes at ±150° from the direction.
-    for s in [1.0f32, -1.0] {
-        let (cs, sn) = (150f32.to_radians().cos(), (s * 150f32.to_radians()).sin());
-        let h = (d.0 * cs - d.1 * sn, d.0 * sn + d.1 * cs);
-        thick_line(&mut out, tip, (tip.0 + h.0 * 9.0, tip.1 + h.1 * 9.0), YELLOW);
-    }
-    let ci = (c.0.round() as i32, c.1.round() as i32);
-    draw_filled_circle_mut(&mut out, ci, 4, RED);
-    draw_hollow_circle_mut(&mut out, ci, 5, WHITE);
+    let c = [gt.contact_px[0] as f32, gt.contact_px[1] as f32];
+    let d = [gt.direction_px[0] as f32, gt.direction_px[1] as f32];
+    arrow(&mut out, c, d, arrow_px, 3, YELLOW);
+    dot(&mut out, c, 4, RED);
     out
 }
 

@@ -2,9 +2,9 @@
 //! rendering; a few short episodes).
 
 use nalgebra::Vector2;
+use raap_geometry::{angle_deg_f64, dominant_direction};
 use raap_sim::demo::Sim;
 use raap_sim::generate::gripper_path_px;
-use raap_sim::gt::{angle_deg, dominant_direction};
 use raap_sim::raycast::{self, LABEL_OBJECT};
 use raap_sim::robot::HOME_Q;
 use raap_sim::{GroundTruth, Renderer, RobotFiles, SceneSpec, Task, run_episode};
@@ -25,8 +25,9 @@ fn gt_direction_matches_recorded_gripper_path() {
         let gt = GroundTruth::from_episode(&ep);
         let path: Vec<Vector2<f64>> = gripper_path_px(&ep).iter().map(|p| Vector2::new(p[0], p[1])).collect();
         assert!(path.len() >= 10, "{task}: {} post-contact frames", path.len());
-        let rec = dominant_direction(&path, 5.0).unwrap_or_else(|| panic!("{task}: gripper path too short: {path:?}"));
-        let err = angle_deg(rec, gt.direction_px.into());
+        let pts: Vec<[f64; 2]> = path.iter().map(|p| [p.x, p.y]).collect();
+        let rec = dominant_direction(&pts, 5.0).unwrap_or_else(|| panic!("{task}: gripper path too short: {path:?}"));
+        let err = angle_deg_f64(rec, gt.direction_px);
         assert!(err < 5.0, "{task} seed {seed}: recorded {rec:?} vs ground truth {:?}: {err:.2}°", gt.direction_px);
         // The contact pixel is where the gripper is when the fingers close.
         let at_contact = Vector2::from(gt.contact_px) - path[0];

@@ -4,12 +4,12 @@
 
 use nalgebra::Vector2;
 use raap_formats::droid::DroidOptions;
+use raap_geometry::{angle_deg_f64, dominant_direction};
 use raap_sim::generate::{GenerateConfig, Layout, generate};
-use raap_sim::gt::{angle_deg, dominant_direction};
 use raap_sim::{GroundTruth, RobotFiles, Task};
 
-fn direction(traj: &[[f32; 2]]) -> Vector2<f64> {
-    let pts: Vec<_> = traj.iter().map(|p| Vector2::new(f64::from(p[0]), f64::from(p[1]))).collect();
+fn direction(traj: &[[f32; 2]]) -> [f64; 2] {
+    let pts: Vec<_> = traj.iter().map(|p| p.map(f64::from)).collect();
     dominant_direction(&pts, 3.0).expect("trajectory long enough")
 }
 
@@ -56,7 +56,7 @@ fn readers_read_every_layout_written() {
         for c in cands {
             let c = c.unwrap_or_else(|e| panic!("{layout}: {e}"));
             let g = gts.iter().find(|g| g.instruction == c.task).unwrap_or_else(|| panic!("{layout}: task {}", c.task));
-            let err = angle_deg(direction(&c.trajectory_px), g.direction_px.into());
+            let err = angle_deg_f64(direction(&c.trajectory_px), g.direction_px);
             assert!(err < 5.0, "{layout} {}: read direction off by {err:.1}°", g.task);
             let first = Vector2::new(f64::from(c.trajectory_px[0][0]), f64::from(c.trajectory_px[0][1]));
             let d = (first - Vector2::from(g.contact_px)).norm();
@@ -74,6 +74,6 @@ fn readers_read_every_layout_written() {
     let k = c.intrinsics.expect("intrin.npy read");
     assert!((k.fx - gts[0].intrinsics.fx).abs() < 1e-9);
     assert!(c.depth_mm.is_some() && c.mask.is_some());
-    let err = angle_deg(direction(&c.trajectory_px), gts[0].direction_px.into());
+    let err = angle_deg_f64(direction(&c.trajectory_px), gts[0].direction_px);
     assert!(err < 20.0, "HOI4D mask-centroid direction off by {err:.1}°");
 }

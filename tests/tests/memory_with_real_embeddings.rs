@@ -6,7 +6,6 @@ use raap_schemas::{
     CropBox, MemoryEntry, MemoryMeta, SchemaError, Source, entry_id, read_memory_parquet, task_key,
     write_memory_parquet,
 };
-use std::io::Cursor;
 
 const PHOTOS: &[(&str, &str)] =
     &[("coffee.png", "pick up the mug"), ("chelsea.png", "pet the cat"), ("rocket.jpg", "open the hatch")];
@@ -17,9 +16,7 @@ fn photo(name: &str) -> image::RgbImage {
 }
 
 fn png(img: &image::RgbImage) -> Vec<u8> {
-    let mut out = Vec::new();
-    img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png).unwrap();
-    out
+    raap_geometry::png::encode(img).unwrap()
 }
 
 #[test]

@@ -171,6 +171,8 @@ fn affordance(scene: &TrialScene, method: Method, engine: Option<&Engine>, k: us
         task: scene.sim.spec.task.instruction().into(),
         k,
         region: Region::Mask(scene.mask.clone()),
+        // The trial lifts the 2D answer itself, with the scene's depth.
+        depth: None,
     };
     let dm = if method == Method::Ram { DirectionMethod::Ram } else { DirectionMethod::Raap };
     let (a, _) = engine.query_with(&q, dm)?;

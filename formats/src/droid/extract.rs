@@ -64,10 +64,7 @@ pub fn contact_range(gripper: &[f64], fraction: f64, stop_when_opens: bool) -> R
 /// Pinhole projection of a world point; `None` when behind (or too near) the camera.
 pub fn project(camera_from_world: &Isometry3<f64>, k: &Intrinsics, p_world: [f64; 3]) -> Option<[f64; 2]> {
     let p = camera_from_world.transform_point(&Point3::from(p_world));
-    if p.z.is_nan() || p.z < MIN_DEPTH_M {
-        return None;
-    }
-    Some([k.fx * p.x / p.z + k.cx, k.fy * p.y / p.z + k.cy])
+    raap_geometry::camera::pixel_from_camera(k, p.coords, MIN_DEPTH_M)
 }
 
 /// What extraction found: the contact step and the path in frame pixels (first point = contact).

@@ -95,8 +95,7 @@ pub fn read_label_png(path: &Path, max_label: u8, lenient: bool) -> Result<GrayI
 /// Writes a label map as a VOC-coloured RGB PNG (lossless), atomically.
 pub fn write_label_png(path: &Path, labels: &GrayImage) -> Result<(), image::ImageError> {
     let rgb = RgbImage::from_fn(labels.width(), labels.height(), |x, y| Rgb(voc_colour(labels.get_pixel(x, y)[0])));
-    let mut bytes = Vec::new();
-    rgb.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)?;
+    let bytes = raap_geometry::png::encode(&rgb)?;
     raap_schemas::write_atomic(path, |f| std::io::Write::write_all(f, &bytes)).map_err(image::ImageError::IoError)
 }
 

@@ -134,17 +134,16 @@ fn bad_writes_leave_nothing() {
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0);
 }
 
-/// The `ffmpeg` command-line tool, when installed (Debian's `ffmpeg` package).
-fn ffmpeg_cli() -> bool {
-    std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success())
+/// The `ffmpeg` command-line tool (Debian's `ffmpeg` package, which set-up installs): a test that needs it
+/// fails without it rather than passing untried.
+fn require_ffmpeg_cli() {
+    let ok = std::process::Command::new("ffmpeg").arg("-version").output().is_ok_and(|o| o.status.success());
+    assert!(ok, "no `ffmpeg` on PATH: run `make setup` (it installs Debian's ffmpeg package)");
 }
 
 #[test]
 fn reads_gray16_written_by_the_ffmpeg_cli_in_other_codecs() {
-    if !ffmpeg_cli() {
-        eprintln!("SKIPPED reads_gray16_written_by_the_ffmpeg_cli_in_other_codecs: no ffmpeg binary");
-        return;
-    }
+    require_ffmpeg_cli();
     let dir = tempfile::tempdir().unwrap();
     let frames: Vec<DepthMm> = (0..3u32)
         .map(|i| DepthMm::from_fn(16, 8, |x, y| image::Luma([(x * 4001 + y * 37 + i * 999) as u16])))

@@ -2,7 +2,6 @@
 //! A small real memory for the CLI tests: photo crops with known contacts and directions, embedded with the
 //! real DINOv2, indexed with the real MiniLM task filter, and an (untrained) predictor checkpoint.
 
-use std::io::Cursor;
 use std::path::{Path, PathBuf};
 
 use raap_index::{BuildOptions, build_index};
@@ -28,9 +27,7 @@ pub fn photo(name: &str) -> image::RgbImage {
 }
 
 fn png(img: &image::RgbImage) -> Vec<u8> {
-    let mut out = Vec::new();
-    img.write_to(&mut Cursor::new(&mut out), image::ImageFormat::Png).unwrap();
-    out
+    raap_geometry::png::encode(img).unwrap()
 }
 
 /// Builds memory + index + checkpoint in `dir`; returns the memory folder (checkpoint at memory/checkpoint).

@@ -1,5 +1,6 @@
 //! `raap-query bench`: the cold start and warm per-stage p50/p99 of repeated queries in one process.
 
+use raap_geometry::quantile;
 use std::collections::BTreeMap;
 use std::time::Instant;
 
@@ -16,11 +17,6 @@ pub struct Report {
     pub first_query_ms: f64,
     /// stage → (p50, p99) ms over the warm runs; "total" is the whole query.
     pub warm_ms: BTreeMap<String, (f64, f64)>,
-}
-
-fn pct(v: &mut [f64], p: f64) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v[((v.len() - 1) as f64 * p).round() as usize]
 }
 
 pub fn run(opts: &EngineOptions, files: &QueryFiles, runs: usize) -> Result<Report> {
@@ -40,7 +36,7 @@ pub fn run(opts: &EngineOptions, files: &QueryFiles, runs: usize) -> Result<Repo
             stages.entry(k.to_string()).or_default().push(v);
         }
     }
-    let warm_ms = stages.into_iter().map(|(k, mut v)| (k, (pct(&mut v, 0.5), pct(&mut v, 0.99)))).collect();
+    let warm_ms = stages.into_iter().map(|(k, v)| (k, (quantile(&v, 0.5), quantile(&v, 0.99)))).collect();
     Ok(Report { runs, k: q.k, cold_start_ms, load_ms: engine.load_ms.clone(), first_query_ms, warm_ms })
 }
 

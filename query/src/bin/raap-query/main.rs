@@ -69,6 +69,15 @@ struct QueryArgs {
     /// Write the overlay picture here (PNG).
     #[arg(long)]
     viz: Option<PathBuf>,
+    /// Depth of the image (16-bit PNG, millimetres): the answer is also lifted to 3D (metres).
+    #[arg(long, requires = "intrinsics")]
+    depth: Option<PathBuf>,
+    /// Camera intrinsics (JSON: fx, fy, cx, cy, width, height in px).
+    #[arg(long, requires = "depth")]
+    intrinsics: Option<PathBuf>,
+    /// The camera's pose (JSON, row-major 4×4 world_from_camera, m): the 3D answer also in the world frame.
+    #[arg(long, requires = "depth")]
+    world_from_camera: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -121,6 +130,9 @@ impl QueryArgs {
             mask: self.mask.clone(),
             bbox: self.bbox.clone(),
             viz: self.viz.clone(),
+            depth: self.depth.clone(),
+            intrinsics: self.intrinsics.clone(),
+            world_from_camera: self.world_from_camera.clone(),
         })
     }
 }
@@ -128,7 +140,9 @@ impl QueryArgs {
 /// A malformed --box or -k is a usage error (exit 2); unreadable files stay failures (exit 1).
 fn as_usage(e: RequestError) -> anyhow::Error {
     match e {
-        RequestError::Box { .. } | RequestError::K(..) | RequestError::EmptyTask => UsageError(e.to_string()).into(),
+        RequestError::Box { .. } | RequestError::K(..) | RequestError::EmptyTask | RequestError::DepthArgs => {
+            UsageError(e.to_string()).into()
+        }
         other => other.into(),
     }
 }
@@ -143,6 +157,21 @@ pub fn render(a: &Answer) -> String {
             "  {}  {:<24} sim {:.3}  gate {:.3}  weight {:.3}\n",
             r.entry_id, r.task, r.similarity, r.gate, r.weight
         );
+    }
+    if let Some(l) = &a.lifted {
+        let v = |p: [f64; 3]| format!("({:+.3}, {:+.3}, {:+.3})", p[0], p[1], p[2]);
+        s += &format!(
+            "3D ({:?}): contact {} m, direction {} (camera frame)\n",
+            l.source,
+            v(l.contact_camera_m),
+            v(l.direction_camera)
+        );
+        if let (Some(c), Some(d)) = (l.contact_world_m, l.direction_world) {
+            s += &format!("           contact {} m, direction {} (world frame)\n", v(c), v(d));
+        }
+    }
+    if let Some(e) = &a.lift_error {
+        s += &format!("3D: not lifted: {e}\n");
     }
     s += "time (ms):";
     for (k, v) in &a.timings_ms {

@@ -8,8 +8,9 @@ use image::{Rgb, RgbImage};
 use raap_models::ImageEncoder;
 use raap_schemas::{CropBox, MemoryDir, MemoryEntry, MemoryMeta, MemoryWriter, Source, entry_id, task_key};
 
-use crate::Result;
-use crate::rng::Rng;
+use raap_predictor::Result;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 
 pub const FIXTURE_TASKS: [&str; 2] = ["open drawer", "close drawer"];
 const CROP: u32 = 160;
@@ -22,14 +23,14 @@ pub struct Drawn {
     pub axis: [f32; 2],
 }
 
-pub fn draw_handle(rng: &mut Rng) -> Drawn {
-    let theta = rng.f32() * std::f32::consts::TAU;
+pub fn draw_handle(rng: &mut ChaCha8Rng) -> Drawn {
+    let theta = rng.random::<f32>() * std::f32::consts::TAU;
     let axis = [theta.cos(), theta.sin()];
-    let c = [80.0 + 10.0 * (rng.f32() - 0.5), 80.0 + 10.0 * (rng.f32() - 0.5)];
-    let half = 30.0 + 8.0 * rng.f32();
+    let c = [80.0 + 10.0 * (rng.random::<f32>() - 0.5), 80.0 + 10.0 * (rng.random::<f32>() - 0.5)];
+    let half = 30.0 + 8.0 * rng.random::<f32>();
     let a = [c[0] - half * axis[0], c[1] - half * axis[1]];
     let b = [c[0] + half * axis[0], c[1] + half * axis[1]];
-    let col = |rng: &mut Rng, lo: f32, hi: f32| [0; 3].map(|_: u8| (lo + (hi - lo) * rng.f32()) as u8);
+    let col = |rng: &mut ChaCha8Rng, lo: f32, hi: f32| [0; 3].map(|_: u8| (lo + (hi - lo) * rng.random::<f32>()) as u8);
     let (bg, panel, bar, knob) = (col(rng, 180.0, 250.0), col(rng, 90.0, 170.0), col(rng, 20.0, 70.0), [200, 40, 30]);
     let mut img = RgbImage::new(CROP, CROP);
     for y in 0..CROP {
@@ -47,7 +48,7 @@ pub fn draw_handle(rng: &mut Rng) -> Drawn {
             } else {
                 bg
             };
-            let n = (rng.f32() * 16.0) as i32 - 8;
+            let n = (rng.random::<f32>() * 16.0) as i32 - 8;
             px = px.map(|v| (v as i32 + n).clamp(0, 255) as u8);
             img.put_pixel(x, y, Rgb(px));
         }
@@ -62,7 +63,7 @@ pub fn write_fixture_memory(
     seed: u64,
     encoder: &dyn ImageEncoder,
 ) -> Result<MemoryDir> {
-    let mut rng = Rng::new(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let meta = MemoryMeta::new(encoder.info(), None);
     let mut w = MemoryWriter::open(dir, &meta)?;
     let mut entries = Vec::new();
@@ -71,20 +72,24 @@ pub fn write_fixture_memory(
             let d = draw_handle(&mut rng);
             let sign = if ti == 0 { 1.0 } else { -1.0 };
             let dir2 = [sign * d.axis[0], sign * d.axis[1]];
-            let (ox, oy) = (rng.below((FRAME[0] - CROP) as usize) as u32, rng.below((FRAME[1] - CROP) as usize) as u32);
+            let (ox, oy) = (
+                rng.random_range(0..(FRAME[0] - CROP) as usize) as u32,
+                rng.random_range(0..(FRAME[1] - CROP) as usize) as u32,
+            );
             let crop_box = CropBox { x0: ox, y0: oy, x1: ox + CROP, y1: oy + CROP };
             let contact_frame = [ox as f32 + d.knob_px[0], oy as f32 + d.knob_px[1]];
             // The contact path: 10 steps of ~5 px along the direction, with ±1 px jitter.
             let trajectory_px = (0..10)
                 .map(|s| {
                     let t = 5.0 * s as f32;
-                    [contact_frame[0] + t * dir2[0] + rng.f32() - 0.5, contact_frame[1] + t * dir2[1] + rng.f32() - 0.5]
+                    [
+                        contact_frame[0] + t * dir2[0] + rng.random::<f32>() - 0.5,
+                        contact_frame[1] + t * dir2[1] + rng.random::<f32>() - 0.5,
+                    ]
                 })
                 .collect();
-            let mut png = Vec::new();
-            d.image
-                .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-                .map_err(|e| crate::PredictorError::Input(format!("encode png: {e}")))?;
+            let png = raap_geometry::png::encode(&d.image)
+                .map_err(|e| raap_predictor::PredictorError::Input(format!("encode png: {e}")))?;
             let embedding = encoder.encode(&[&d.image])?.remove(0).global;
             let episode_id = format!("fixture_{ti}_{i:04}");
             entries.push(MemoryEntry {

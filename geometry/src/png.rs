@@ -25,8 +25,9 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::ImageBuffer;
     use image::{GrayImage, Luma, RgbImage};
-    use raap_formats::DepthMm;
+    type DepthMm = ImageBuffer<Luma<u16>, Vec<u16>>;
 
     #[test]
     fn round_trips_rgb_gray_and_16_bit_depth() {

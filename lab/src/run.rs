@@ -2,10 +2,11 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::Result;
-use crate::model::{AlignmentModel, ModelConfig};
-use crate::rng::Rng;
 use crate::train::{FitOptions, FitReport, Sample, build_episodes, fit};
+use raap_predictor::Result;
+use raap_predictor::model::{AlignmentModel, ModelConfig};
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 
 /// The protocol's knobs beside the model config.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -34,7 +35,7 @@ pub fn train_model(
     seed: u64,
     on_epoch: impl FnMut(usize, f32),
 ) -> Result<(AlignmentModel, FitReport)> {
-    let mut rng = Rng::new(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let episodes =
         build_episodes(samples, train, config.k, protocol.candidates, protocol.samplings, protocol.flip, &mut rng);
     let model = AlignmentModel::new(config.clone(), seed)?;

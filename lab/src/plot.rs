@@ -46,10 +46,7 @@ impl Frame {
 }
 
 fn thick_line(img: &mut RgbImage, a: (f32, f32), b: (f32, f32), c: Rgb<u8>, w: i32) {
-    for d in -(w / 2)..=(w / 2) {
-        draw_line_segment_mut(img, (a.0 + d as f32, a.1), (b.0 + d as f32, b.1), c);
-        draw_line_segment_mut(img, (a.0, a.1 + d as f32), (b.0, b.1 + d as f32), c);
-    }
+    raap_geometry::draw::line(img, [a.0, a.1], [b.0, b.1], w, c);
 }
 
 /// Text with its anchor: `ax`, `ay` in 0..1 of the text's width / height (0.5, 0.5 centres it on (x, y)).

@@ -8,10 +8,12 @@ use candle_core::Tensor;
 use candle_nn::{AdamW, Optimizer, ParamsAdamW};
 use serde::{Deserialize, Serialize};
 
-use crate::Result;
-use crate::model::{AlignmentModel, Batch, loss};
-use crate::predict::tensor;
-use crate::rng::Rng;
+use raap_predictor::Result;
+use raap_predictor::model::{AlignmentModel, Batch, loss};
+use raap_predictor::predict::tensor;
+use rand::SeedableRng;
+use rand::seq::{IndexedRandom, SliceRandom};
+use rand_chacha::ChaCha8Rng;
 
 /// One memory entry as training sees it: pooled tokens of the crop and of its mirror image.
 #[derive(Debug, Clone)]
@@ -80,13 +82,13 @@ pub fn build_episodes(
     n_candidates: usize,
     samplings: usize,
     flip: bool,
-    rng: &mut Rng,
+    rng: &mut ChaCha8Rng,
 ) -> Vec<Episode> {
     let mut out = Vec::new();
     for &q in train {
         let cands = candidates(samples, train, q, n_candidates);
         for _ in 0..samplings.max(1) {
-            let refs = rng.sample(&cands, k);
+            let refs: Vec<_> = cands.choose_multiple(rng, k).cloned().collect();
             if flip {
                 out.push(Episode { query: q, refs: refs.clone(), flip: true });
             }
@@ -138,12 +140,12 @@ pub fn fit(
     let start = Instant::now();
     let params = ParamsAdamW { lr: opts.lr, weight_decay: opts.weight_decay, ..ParamsAdamW::default() };
     let mut opt = AdamW::new(model.varmap.all_vars(), params)?;
-    let mut rng = Rng::new(opts.seed ^ 0xE90C);
+    let mut rng = ChaCha8Rng::seed_from_u64(opts.seed ^ 0xE90C);
     let (mut losses, mut best, mut since_best) = (Vec::new(), f32::INFINITY, 0);
     let mut early_stopped = false;
     for epoch in 0..opts.max_epochs {
         let mut order: Vec<usize> = (0..episodes.len()).collect();
-        rng.shuffle(&mut order);
+        order.shuffle(&mut rng);
         // Batches hold episodes of one K (a query with few candidates may have fewer references).
         order.sort_by_key(|&i| episodes[i].refs.len());
         let (mut sum, mut count) = (0.0f64, 0usize);

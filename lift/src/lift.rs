@@ -1,6 +1,6 @@
 //! Lifting a 2D affordance (contact pixel, image direction) to 3D.
 //!
-//! The direction rule (RAAP.md, "Execution"): a 2D direction fixes a 3D direction only up to the plane through
+//! The direction rule (the RAAP method, "Execution"): a 2D direction fixes a 3D direction only up to the plane through
 //! the camera centre that contains the contact ray and the ray of `contact + ε·a`. The candidates are
 //! - the contact's surface normal `±n` (the dominant orientation of the per-point normals within a few
 //!   centimetres, so a handle's own curvature does not decide; pulling and pushing act along it), and gravity's axis `±z` (lifting and putting down);
@@ -11,10 +11,10 @@
 //! that matches neither the normal nor gravity is read as a motion within the surface.
 
 use crate::cloud::{DepthView, ObjectCloud, contact_point, dominant_normal};
-use crate::error::{ExecError, Result};
+use crate::error::{LiftError, Result};
 use image::GrayImage;
 use nalgebra::{Vector2, Vector3};
-use raap_sim::PinholeCamera;
+use raap_geometry::PinholeCamera;
 use serde::Serialize;
 
 /// Settings of the lifting.
@@ -26,11 +26,14 @@ pub struct LiftOptions {
     pub normal_radius_m: f64,
     /// Largest image-angle error (deg) at which a normal or gravity candidate is preferred to `t*`.
     pub prior_max_deg: f64,
+    /// Up (against gravity) in the world frame, unit; `None` when the frame's orientation to gravity is not
+    /// known (a bare camera frame): then only the normal and `t*` are candidates.
+    pub up_world: Option<[f64; 3]>,
 }
 
 impl Default for LiftOptions {
     fn default() -> Self {
-        LiftOptions { depth_window_px: 6, normal_radius_m: 0.05, prior_max_deg: 30.0 }
+        LiftOptions { depth_window_px: 6, normal_radius_m: 0.05, prior_max_deg: 30.0, up_world: Some([0.0, 0.0, 1.0]) }
     }
 }
 
@@ -69,7 +72,7 @@ pub struct Affordance3d {
 }
 
 fn angle_deg(a: Vector2<f64>, b: Vector2<f64>) -> f64 {
-    a.normalize().dot(&b.normalize()).clamp(-1.0, 1.0).acos().to_degrees()
+    raap_geometry::angle_deg_f64(a.into(), b.into())
 }
 
 /// The direction in the plane ⟂ `normal` whose projection at `p` is the image direction `a`.
@@ -106,19 +109,18 @@ pub fn lift(
 ) -> Result<Affordance3d> {
     let a = Vector2::from(direction_px);
     if a.norm().is_nan() || a.norm() <= 1e-6 {
-        return Err(ExecError::Input(format!("direction {direction_px:?} is not a direction")));
+        return Err(LiftError::Input(format!("direction {direction_px:?} is not a direction")));
     }
     let (p, depth_px) = contact_point(depth, Some(mask), camera, contact_px, opts.depth_window_px)?;
     let n = dominant_normal(cloud, p, opts.normal_radius_m).ok_or_else(|| {
-        ExecError::Input(format!("fewer than 5 object points within {} m of the contact", opts.normal_radius_m))
+        LiftError::Input(format!("fewer than 5 object points within {} m of the contact", opts.normal_radius_m))
     })?;
     let score = |d: Vector3<f64>| camera.project_direction(p, d).map_or(180.0, |pd| angle_deg(pd, a));
-    let priors = [
-        (DirectionSource::Normal, n),
-        (DirectionSource::AgainstNormal, -n),
-        (DirectionSource::Up, Vector3::z()),
-        (DirectionSource::Down, -Vector3::z()),
-    ];
+    let mut priors = vec![(DirectionSource::Normal, n), (DirectionSource::AgainstNormal, -n)];
+    if let Some(up) = opts.up_world {
+        let up = Vector3::from(up).normalize();
+        priors.extend([(DirectionSource::Up, up), (DirectionSource::Down, -up)]);
+    }
     let mut candidates: Vec<Candidate> = priors
         .iter()
         .map(|&(source, d)| Candidate { source, direction_world: d.into(), image_error_deg: score(d) })
@@ -131,12 +133,12 @@ pub fn lift(
             image_error_deg: score(t),
         });
     }
-    let best_prior = candidates[..4]
+    let best_prior = candidates[..priors.len()]
         .iter()
         .min_by(|x, y| x.image_error_deg.total_cmp(&y.image_error_deg))
         .copied()
-        .expect("four priors");
-    let chosen = match candidates.get(4) {
+        .expect("the normal priors");
+    let chosen = match candidates.get(priors.len()) {
         Some(t) if best_prior.image_error_deg > opts.prior_max_deg => *t,
         _ => best_prior,
     };

@@ -1,5 +1,11 @@
 //! The affordance direction `a`: the dominant orientation of the post-contact 2D path as a unit vector in
-//! image axes (x right, y down), oriented by time.
+//! image axes (x right, y down). This is the one fit raap has: ingest (memory directions), the simulator's
+//! ground truth, the RAM-style baseline and the executor all call [`fit_direction`] or
+//! [`dominant_direction`].
+//!
+//! **Orientation rule** (time order): the axis points from the mean position (along the axis) of the first
+//! quarter of the inliers to that of the last quarter; an out-and-back path, whose two means coincide, points
+//! towards the inlier farthest from the first one.
 //!
 //! A total-least-squares fit (PCA), not `y = m·x`, so vertical paths work. Outliers (tracking glitches,
 //! a projected gripper jumping) are removed first by RANSAC over point pairs: every pair defines a line, the
@@ -134,6 +140,21 @@ pub fn fit_direction(trajectory_px: &[[f32; 2]], p: &DirectionParams) -> Result<
         extent_px: extent as f32,
         eigen_ratio: ratio,
     })
+}
+
+/// The dominant direction of any path (planned ground-truth paths, transferred points): [`fit_direction`]
+/// with its outlier removal and orientation rule, needing only two points and `min_extent_px` of extent and
+/// never refusing a curved path (a door's arc) as ill-conditioned. `None` when the path is shorter.
+pub fn dominant_direction(points_px: &[[f64; 2]], min_extent_px: f64) -> Option<[f64; 2]> {
+    let pts: Vec<[f32; 2]> = points_px.iter().map(|p| [p[0] as f32, p[1] as f32]).collect();
+    let params = DirectionParams {
+        min_points: 2,
+        min_extent_px: min_extent_px as f32,
+        min_inlier_share: 0.0,
+        max_eigen_ratio: f64::INFINITY,
+        ..DirectionParams::default()
+    };
+    fit_direction(&pts, &params).ok().map(|f| f.direction.map(f64::from))
 }
 
 /// The line (a point on it, unit axis) through the pair of points with the best consensus.
@@ -336,6 +357,25 @@ mod tests {
         assert_eq!(kind(&circle), "ill_conditioned");
         let msg = fit_direction(&line(0.0, 10, 0.3), &p).unwrap_err().to_string();
         assert!(msg.contains("2.70 px") && msg.contains("5 px"), "{msg}");
+    }
+
+    #[test]
+    fn dominant_direction_of_clean_curved_and_short_paths() {
+        let right: Vec<[f64; 2]> = (0..5).map(|i| [10.0 + 3.0 * i as f64, 20.0 + 1.5 * i as f64]).collect();
+        let d = dominant_direction(&right, 1.0).unwrap();
+        assert!(crate::angle_deg_f64(d, [2.0, 1.0]) < 1e-4, "{d:?}");
+        let back: Vec<[f64; 2]> = right.iter().rev().copied().collect();
+        assert!(crate::angle_deg_f64(dominant_direction(&back, 1.0).unwrap(), [-2.0, -1.0]) < 1e-4);
+        // A quarter circle (a door handle's arc) still gives a direction, roughly along its chord.
+        let arc: Vec<[f64; 2]> = (0..=20)
+            .map(|i| {
+                let t = i as f64 / 20.0 * std::f64::consts::FRAC_PI_2;
+                [100.0 + 50.0 * t.cos(), 100.0 + 50.0 * t.sin()]
+            })
+            .collect();
+        let d = dominant_direction(&arc, 1.0).unwrap();
+        assert!(crate::angle_deg_f64(d, [-1.0, 1.0]) < 30.0, "{d:?}");
+        assert!(dominant_direction(&[[1.0, 1.0], [1.2, 1.0]], 1.0).is_none(), "shorter than 1 px");
     }
 
     #[test]

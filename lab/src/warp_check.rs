@@ -5,8 +5,8 @@ use image::{RgbImage, imageops};
 use raap_models::ImageEncoder;
 use serde::Serialize;
 
-use crate::Result;
-use crate::dense::{DenseFeatures, TransferOptions, transfer_contact};
+use raap_predictor::Result;
+use raap_predictor::dense::{DenseFeatures, TransferOptions, transfer_contact};
 
 /// A known warp from reference pixels to query pixels.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -147,14 +147,10 @@ pub fn check_photo(
     WarpCase::new(encoder, name, img, warp)?.errors(grid, opts)
 }
 
-/// The `q`-quantile (0..1) of `v` (nearest rank).
+/// The `q`-quantile (0..1) of `v`: [`raap_geometry::quantile`] (nearest rank) of f32 errors.
 pub fn quantile(v: &[f32], q: f32) -> f32 {
-    let mut s = v.to_vec();
-    s.sort_by(f32::total_cmp);
-    if s.is_empty() {
-        return f32::NAN;
-    }
-    s[((q * (s.len() - 1) as f32).round() as usize).min(s.len() - 1)]
+    let v: Vec<f64> = v.iter().map(|&x| f64::from(x)).collect();
+    raap_geometry::quantile(&v, f64::from(q)) as f32
 }
 
 /// The standard warps of the check.

@@ -1,8 +1,8 @@
 //! Contact transfer on real photos (DINOv2-S tokens) under known crop / scale / flip warps.
 
+use raap_lab::warp_check::{WarpCase, quantile, standard_warps};
 use raap_models::OnnxImageEncoder;
 use raap_predictor::TransferOptions;
-use raap_predictor::warp_check::{WarpCase, quantile, standard_warps};
 
 #[test]
 fn transferred_points_land_near_their_warped_positions() {

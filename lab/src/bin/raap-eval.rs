@@ -7,12 +7,12 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use raap_lab::experiment::{TaskData, dense_features, evaluate, load_task, mean, ram_baseline, split};
+use raap_lab::run::{Protocol, train_model};
+use raap_lab::tables::{self, ABLATIONS, Errors, RAM};
+use raap_lab::train::{FitOptions, candidates};
+use raap_lab::warp_check::{WarpCase, quantile, standard_warps};
 use raap_models::{ImageEncoder, OnnxImageEncoder};
-use raap_predictor::experiment::{TaskData, dense_features, evaluate, load_task, mean, ram_baseline, split};
-use raap_predictor::run::{Protocol, train_model};
-use raap_predictor::tables::{self, ABLATIONS, Errors, RAM};
-use raap_predictor::train::{FitOptions, candidates};
-use raap_predictor::warp_check::{WarpCase, quantile, standard_warps};
 use raap_predictor::{DenseFeatures, ModelConfig, RefInput, TransferOptions, WeightMode, transfer_contact};
 use raap_schemas::MemoryDir;
 
@@ -114,7 +114,7 @@ fn main() -> ExitCode {
         let encoder = OnnxImageEncoder::default_dinov2().context("load the image backbone")?;
         match a.cmd {
             Cmd::Fixture { out, per_task, seed } => {
-                let m = raap_predictor::fixture::write_fixture_memory(&out, per_task, seed, &encoder)?;
+                let m = raap_lab::fixture::write_fixture_memory(&out, per_task, seed, &encoder)?;
                 let rows = m.manifest().rows;
                 raap_cli::emit(a.output, &serde_json::json!({"memory": out, "rows": rows}), |_| {
                     format!("wrote {rows} entries to {}", out.display())
@@ -164,7 +164,7 @@ fn main() -> ExitCode {
                     out_dir.join("results.json"),
                     serde_json::to_vec_pretty(&serde_json::json!({"tables": tb, "errors": errors}))?,
                 )?;
-                raap_predictor::plot::k_sweep_png(&tb.k_sweep).save(out_dir.join("k_sweep.png"))?;
+                raap_lab::plot::k_sweep_png(&tb.k_sweep).save(out_dir.join("k_sweep.png"))?;
                 raap_cli::emit(a.output, &tb, |_| md.clone())
             }
             Cmd::Warps { photos, names, width, grid, window_px, refine_px, refine_temperature } => {

@@ -1,5 +1,5 @@
 //! Analytic antipodal grasp sampling on the object's single-view point cloud (the paper uses a learned dense
-//! sampler; RAAP.md: an analytic one here).
+//! sampler; raap uses an analytic one, which needs no weights).
 //!
 //! Grasp centres are the contact and up to 24 visible points within 3.5 cm of it (nearest first).
 //! A grasp is a pinch point, an approach axis `a` (hand → fingertips) and a closing axis `c ⟂ a`. For each

@@ -1,10 +1,10 @@
 //! The object's point cloud from one RGB-D frame: back-projection of the masked depth pixels into the world,
 //! the contact's surface point, and normals from local neighbourhoods (PCA).
 
-use crate::error::{ExecError, Result};
+use crate::error::{LiftError, Result};
 use image::GrayImage;
 use nalgebra::{Matrix3, Vector3};
-use raap_sim::PinholeCamera;
+use raap_geometry::PinholeCamera;
 
 /// A depth image: z-depth along the optical axis (m), row-major; 0, negative or non-finite = no reading.
 #[derive(Debug, Clone, Copy)]
@@ -29,8 +29,8 @@ pub struct ObjectCloud {
     pub normals: Vec<Vector3<f64>>,
 }
 
-/// The surface point seen at the contact: the nearest masked pixel with valid depth within `window_px`
-/// (Chebyshev distance), else the nearest pixel with any valid depth.
+/// The surface point seen at the contact: the depth of the nearest masked pixel with valid depth within
+/// `window_px` (Chebyshev distance), else of the nearest pixel with any valid depth.
 pub fn contact_point(
     depth: &DepthView,
     mask: Option<&GrayImage>,
@@ -57,8 +57,11 @@ pub fn contact_point(
             }
         }
     }
-    let (_, x, y, d) = best[0].or(best[1]).ok_or(ExecError::NoDepth { px: contact_px, window_px })?;
-    Ok((camera.back_project(f64::from(x) + 0.5, f64::from(y) + 0.5, d), [x, y]))
+    let (dist, x, y, d) = best[0].or(best[1]).ok_or(LiftError::NoDepth { px: contact_px, window_px })?;
+    // On the contact's own pixel or a neighbour, the depth is read along the contact's own ray (sub-pixel: a
+    // pixel is ~5 mm at 1 m on a 320×240 camera); farther away, at the pixel that has the depth.
+    let at = if dist <= 1.0 { contact_px } else { [f64::from(x) + 0.5, f64::from(y) + 0.5] };
+    Ok((camera.back_project(at[0], at[1], d), [x, y]))
 }
 
 /// Normal of the points within `radius_m` of `center` (smallest principal axis), oriented towards `eye`;
@@ -114,7 +117,7 @@ impl ObjectCloud {
         window_px: i64,
     ) -> Result<Self> {
         if mask.dimensions() != (depth.width, depth.height) {
-            return Err(ExecError::Input(format!(
+            return Err(LiftError::Input(format!(
                 "mask is {}x{}, the depth image {}x{}",
                 mask.width(),
                 mask.height(),
@@ -137,7 +140,7 @@ impl ObjectCloud {
             }
         }
         if cloud.points_m.len() < 10 {
-            return Err(ExecError::Input(format!(
+            return Err(LiftError::Input(format!(
                 "the object mask has {} pixels with valid depth; need at least 10",
                 cloud.points_m.len()
             )));

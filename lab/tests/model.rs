@@ -1,10 +1,12 @@
 //! The alignment model's contract on tiny dimensions: it learns, K = 0 works, each weight switch matters,
 //! flips are learnt, and checkpoints round-trip exactly.
 
+use raap_lab::train::{FitOptions, Sample, build_episodes, fit};
 use raap_predictor::model::{AlignmentModel, ModelConfig, WeightMode};
-use raap_predictor::rng::Rng;
-use raap_predictor::train::{FitOptions, Sample, build_episodes, fit};
 use raap_predictor::{RefInput, load_checkpoint, save_checkpoint};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::StandardNormal;
 
 fn tiny(k: usize) -> ModelConfig {
     ModelConfig {
@@ -23,18 +25,18 @@ fn tiny(k: usize) -> ModelConfig {
 
 /// `n` samples on a 2×2 token grid with random tokens and directions; the mirror swaps the grid's columns.
 fn samples(n: usize, seed: u64) -> Vec<Sample> {
-    let mut rng = Rng::new(seed);
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|i| {
-            let tokens: Vec<f32> = (0..32).map(|_| rng.normal()).collect();
+            let tokens: Vec<f32> = (0..32).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             let mut tokens_flip = tokens.clone();
             for r in 0..2 {
                 for t in 0..8 {
                     tokens_flip.swap((r * 2) * 8 + t, (r * 2 + 1) * 8 + t);
                 }
             }
-            let a = rng.f32() * std::f32::consts::TAU;
-            let mut embedding: Vec<f32> = (0..6).map(|_| rng.normal()).collect();
+            let a = rng.random::<f32>() * std::f32::consts::TAU;
+            let mut embedding: Vec<f32> = (0..6).map(|_| rng.sample::<f32, _>(StandardNormal)).collect();
             raap_models::similarity::l2_normalize(&mut embedding);
             Sample {
                 id: format!("s{i}"),
@@ -62,7 +64,7 @@ fn opts(epochs: usize) -> FitOptions {
     FitOptions { max_epochs: epochs, patience: 1000, lr: 3e-3, weight_decay: 0.0, batch_size: 8, seed: 1 }
 }
 
-fn train_mae(model: &AlignmentModel, s: &[Sample], eps: &[raap_predictor::train::Episode]) -> f32 {
+fn train_mae(model: &AlignmentModel, s: &[Sample], eps: &[raap_lab::train::Episode]) -> f32 {
     let errs: Vec<f32> = eps
         .iter()
         .filter(|e| !e.flip)
@@ -82,7 +84,7 @@ fn train_mae(model: &AlignmentModel, s: &[Sample], eps: &[raap_predictor::train:
 fn overfits_a_tiny_set_below_5_degrees() {
     let s = samples(8, 3);
     let all: Vec<usize> = (0..s.len()).collect();
-    let eps = build_episodes(&s, &all, 2, 4, 1, false, &mut Rng::new(2));
+    let eps = build_episodes(&s, &all, 2, 4, 1, false, &mut ChaCha8Rng::seed_from_u64(2));
     let model = AlignmentModel::new(tiny(2), 5).unwrap();
     let before = train_mae(&model, &s, &eps);
     let report = fit(&model, &s, &eps, &opts(300), |_, _| {}).unwrap();
@@ -94,7 +96,7 @@ fn overfits_a_tiny_set_below_5_degrees() {
 fn k0_model_trains_and_predicts_without_references() {
     let s = samples(6, 4);
     let all: Vec<usize> = (0..s.len()).collect();
-    let eps = build_episodes(&s, &all, 0, 4, 1, false, &mut Rng::new(2));
+    let eps = build_episodes(&s, &all, 0, 4, 1, false, &mut ChaCha8Rng::seed_from_u64(2));
     assert!(eps.iter().all(|e| e.refs.is_empty()));
     let model = AlignmentModel::new(tiny(0), 5).unwrap();
     let report = fit(&model, &s, &eps, &opts(200), |_, _| {}).unwrap();
@@ -133,7 +135,7 @@ fn each_weight_switch_changes_the_output_and_weights_follow_the_formula() {
 fn flipped_input_gives_the_flipped_direction_after_training_with_flips() {
     let s = samples(6, 21);
     let all: Vec<usize> = (0..s.len()).collect();
-    let eps = build_episodes(&s, &all, 2, 4, 1, true, &mut Rng::new(2));
+    let eps = build_episodes(&s, &all, 2, 4, 1, true, &mut ChaCha8Rng::seed_from_u64(2));
     let model = AlignmentModel::new(tiny(2), 5).unwrap();
     fit(&model, &s, &eps, &opts(300), |_, _| {}).unwrap();
     // Tolerance 10°: the mirrored episodes are training data, so this checks the augmentation is wired right.

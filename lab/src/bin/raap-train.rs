@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
+use raap_lab::experiment::{evaluate, load_task, mean, split};
+use raap_lab::run::{Protocol, train_model};
+use raap_lab::train::FitOptions;
 use raap_models::{ImageEncoder, OnnxImageEncoder};
-use raap_predictor::experiment::{evaluate, load_task, mean, split};
-use raap_predictor::run::{Protocol, train_model};
-use raap_predictor::train::FitOptions;
 use raap_predictor::{CheckpointConfig, ModelConfig, WeightMode, save_checkpoint};
 use raap_schemas::MemoryDir;
 
