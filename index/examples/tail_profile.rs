@@ -7,8 +7,14 @@
 
 use std::time::Instant;
 
-use raap_index::bench::{BenchConfig, pick_tasks, quantile, synth_with_queries};
 use raap_index::{Index, PlannerConfig};
+
+// The bench's generator lives in the binary, not the library: include its file.
+#[allow(dead_code)] // the bench uses more of it than this example
+#[path = "../src/bin/raap-index/bench/data.rs"]
+mod data;
+
+use data::{DataConfig, pick_tasks, quantile, synth_with_queries};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -19,7 +25,7 @@ fn main() {
     let n: usize = n.parse().expect("ROWS: a whole number");
     let sel: f64 = sel.parse().expect("SELECTIVITY: a fraction, e.g. 0.3");
     let rounds: usize = rounds.parse().expect("ROUNDS: a whole number");
-    let cfg = BenchConfig::default();
+    let cfg = DataConfig::default();
     // The queries need the generator's clusters; the rows themselves come from the snapshot.
     let (_, maker) = synth_with_queries(n, &cfg);
     let t = Instant::now();

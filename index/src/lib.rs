@@ -8,9 +8,10 @@
 //! - [`Index::allowed_tasks`] / [`Index::allowed_tasks_with`]: the task filter (threshold + merge groups).
 //! - [`Index::search`]: the planner — exact scan for small allowed sets, filtered HNSW otherwise, never fewer
 //!   than `min(k, allowed rows)` hits.
-//! - [`bench`]: the synthetic benchmark behind `raap-index bench`.
+//!
+//! The synthetic benchmark behind `raap-index bench` (data generator included) lives in the binary
+//! (`src/bin/raap-index/bench/`), not here.
 
-pub mod bench;
 mod build;
 mod error;
 pub mod exact;

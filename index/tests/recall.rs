@@ -2,7 +2,12 @@
 
 use std::sync::{Mutex, OnceLock};
 
-use raap_index::bench::{BenchConfig, pick_tasks, synth};
+// The bench's generator lives in the binary, not the library: include its file.
+#[allow(dead_code)] // the bench uses more of it than these tests
+#[path = "../src/bin/raap-index/bench/data.rs"]
+mod data;
+
+use data::{DataConfig, pick_tasks, synth_with_queries};
 use raap_index::{GraphParams, Index, Plan, PlannerConfig};
 
 /// One 5k index for both tests (building it dominates their time).
@@ -12,10 +17,10 @@ fn shared() -> &'static Mutex<(Index, Vec<Vec<f32>>)> {
 }
 
 fn setup() -> (Index, Vec<Vec<f32>>) {
-    let cfg = BenchConfig { queries: 100, ..Default::default() };
+    let cfg = DataConfig::default();
     // Tasks of > 200 rows get their own graph (the default 2 000 would leave only the largest at 5k rows).
     let params = GraphParams { task_graph_min_rows: 200, ..Default::default() };
-    let index = Index::from_rows("bench", cfg.dim, synth(5_000, &cfg), params).unwrap();
+    let index = Index::from_rows("bench", cfg.dim, synth_with_queries(5_000, &cfg).0, params).unwrap();
     assert!(index.task_graph_count() >= 3);
     // Queries: noisy copies of entries spread over the memory.
     let queries = (0..100u32)
