@@ -7,7 +7,7 @@
 
 use std::time::Instant;
 
-use raap_index::{Index, PlannerConfig};
+use raap_index::{Index, PlannerConfig, Threads};
 
 // The bench's generator lives in the binary, not the library: include its file.
 #[allow(dead_code)] // the bench uses more of it than this example
@@ -36,7 +36,7 @@ fn main() {
     let queries = maker.sample(&index, &allowed, 400, &cfg, 99);
     let variants = [
         ("default", PlannerConfig::default()),
-        ("serial walks", PlannerConfig { parallel_walks: false, ..PlannerConfig::default() }),
+        ("serial walks", PlannerConfig { threads: Threads::Serial, ..PlannerConfig::default() }),
     ];
     for (name, planner) in variants {
         index.planner = planner;

@@ -30,7 +30,7 @@ pub use build::{BuildMode, BuildOptions, BuildReport, build_index};
 pub use error::{IndexError, Result};
 pub use graph::GraphParams;
 pub use index::{Hit, Index, NewRows, TaskInfo};
-pub use planner::{Plan, PlannerConfig, SearchStats};
+pub use planner::{Plan, PlannerConfig, RefineStart, SearchStats, Threads, WalkCodes};
 pub use store::{Header, index_dir, read_header};
 pub use tasks::{
     DEFAULT_GROUPS_TOML, DEFAULT_THRESHOLD, MatchReason, MergeGroup, MergeGroups, TaskFilter, TaskFilterConfig,

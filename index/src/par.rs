@@ -17,17 +17,11 @@ use std::any::Any;
 use std::sync::atomic::{AtomicU8, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-use rayon::prelude::*;
-
-/// `work(0..n)`, in order. `inline`: the caller's thread takes part (see the module docs); else a rayon
-/// parallel iterator. One piece runs on the caller's thread without the pool. A panic in a piece reaches
-/// the caller.
-pub fn run_all<T: Send>(n: usize, inline: bool, work: impl Fn(usize) -> T + Sync) -> Vec<T> {
+/// `work(0..n)`, in order, the caller's thread taking part (see the module docs). One piece runs on the
+/// caller's thread without the pool. A panic in a piece reaches the caller.
+pub fn run_all<T: Send>(n: usize, work: impl Fn(usize) -> T + Sync) -> Vec<T> {
     if n <= 1 {
         return (0..n).map(work).collect();
-    }
-    if !inline {
-        return (0..n).into_par_iter().map(&work).collect();
     }
     let pieces = Pieces { next: AtomicUsize::new(0), slots: (0..n).map(|_| Mutex::new(None)).collect(), work };
     let helpers = rayon::current_num_threads().saturating_sub(1).clamp(1, n - 1);
@@ -148,16 +142,14 @@ mod tests {
 
     #[test]
     fn every_piece_runs_once_in_order() {
-        for inline in [true, false] {
-            for n in [0, 1, 2, 7, 64] {
-                let ran = AtomicUsize::new(0);
-                let out = run_all(n, inline, |i| {
-                    ran.fetch_add(1, Ordering::Relaxed);
-                    i * 10
-                });
-                assert_eq!(out, (0..n).map(|i| i * 10).collect::<Vec<_>>(), "n={n} inline={inline}");
-                assert_eq!(ran.load(Ordering::Relaxed), n);
-            }
+        for n in [0, 1, 2, 7, 64] {
+            let ran = AtomicUsize::new(0);
+            let out = run_all(n, |i| {
+                ran.fetch_add(1, Ordering::Relaxed);
+                i * 10
+            });
+            assert_eq!(out, (0..n).map(|i| i * 10).collect::<Vec<_>>(), "n={n}");
+            assert_eq!(ran.load(Ordering::Relaxed), n);
         }
     }
 
@@ -167,7 +159,7 @@ mod tests {
         // its own.
         for call in 0..2_000usize {
             let base: Vec<usize> = (0..5).map(|i| call * 100 + i).collect();
-            let out = run_all(base.len(), true, |i| {
+            let out = run_all(base.len(), |i| {
                 if i % 2 == 0 {
                     std::hint::black_box((0..200).sum::<usize>());
                 }
@@ -181,7 +173,7 @@ mod tests {
     fn a_panic_in_a_piece_reaches_the_caller() {
         for bad in [0usize, 3] {
             let got = std::panic::catch_unwind(|| {
-                run_all(4, true, |i| {
+                run_all(4, |i| {
                     std::thread::sleep(std::time::Duration::from_millis(2));
                     assert_ne!(i, bad, "piece {i} fails");
                     i

@@ -6,8 +6,85 @@
 //!
 //! Graph walks widen `ef` until k allowed rows come back; one that still comes up short at `ef_max` falls
 //! back (global graph → task graphs; a task graph → an exact scan of that task).
+//!
+//! Switches that the benchmarks showed useless were removed with their code paths (docs/BENCHMARKS.md,
+//! Index): what was measured better is what a search always does (neighbours prefetched, global walks from
+//! the entry table, seeded refine walks, int8 scans of small tasks, the caller's thread taking part).
+
+use std::fmt;
+use std::str::FromStr;
 
 use serde::{Deserialize, Serialize};
+
+/// What graph walks rank candidates by. Exact scans always use f32, and every row a search returns carries
+/// its exact f32 similarity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WalkCodes {
+    /// f32 rows throughout (24 cache lines a row at 384-d); global walks descend the upper layers and the
+    /// task-graphs plan scans its small tasks in f32: the baseline the codes are measured against.
+    F32,
+    /// int8 codes (six lines a row), the best `rescore` re-scored in f32; global walks start from the entry
+    /// table (scanned by int8 codes), small tasks are scanned by int8 codes.
+    Int8,
+    /// 4-bit codes (three lines a row), every returned row re-scored in int8 and the best `rescore` in f32;
+    /// entry tables are scanned by 4-bit codes. Measured at 1M rows (docs/BENCHMARKS.md, Index): recall@10
+    /// within 0.0005 of int8 walks or better, p99 at 33% 1.38–1.71 → 0.74–0.86 ms.
+    #[default]
+    Int4,
+}
+
+/// Where a search's independent walks (and scan) run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Threads {
+    /// The caller's thread and rayon's pool share them (`par.rs`). Measured at 1M rows, 33%
+    /// (docs/BENCHMARKS.md, Index): p50 2.28 → 1.38 ms against serial walks at ef 64.
+    #[default]
+    Parallel,
+    /// One after the other on the caller's thread (the profiler's way to tell waiting from work).
+    Serial,
+}
+
+/// When the global-graph plan's refine walks run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RefineStart {
+    /// After the global walk, for the tasks of its top k.
+    #[default]
+    AfterGlobal,
+    /// With `Threads::Parallel` and quantised walks, the walks of the tasks of the entry table's best rows
+    /// run beside the global walk (a task of its top k not guessed so is walked after it). Measured at 1M
+    /// rows unfiltered (docs/BENCHMARKS.md, Index): first p99 2.7–3.1 vs 2.0–2.1 ms (through `rayon::join`),
+    /// then, through `par.rs`, one run with p50 0.52 → 0.43 ms, p99 0.62 → 0.56: not enough to change the
+    /// default, kept to be measured again.
+    BesideGlobal,
+}
+
+/// The settings' names on the command line and in serialised configs.
+macro_rules! named {
+    ($ty:ty, $what:literal, $($variant:path => $name:literal),+) => {
+        impl fmt::Display for $ty {
+            fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str(match self { $($variant => $name),+ })
+            }
+        }
+
+        impl FromStr for $ty {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($name => Ok($variant),)+
+                    _ => Err(format!(concat!("unknown ", $what, " {:?} (one of: {})"), s, [$($name),+].join(", "))),
+                }
+            }
+        }
+    };
+}
+
+named!(WalkCodes, "walk codes", WalkCodes::F32 => "f32", WalkCodes::Int8 => "int8", WalkCodes::Int4 => "int4");
+named!(Threads, "threads", Threads::Parallel => "parallel", Threads::Serial => "serial");
+named!(RefineStart, "refine start", RefineStart::AfterGlobal => "after_global", RefineStart::BesideGlobal => "beside_global");
 
 /// Planner settings. Defaults come from `raap-index bench` on this machine (docs/BENCHMARKS.md, Index).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -18,67 +95,37 @@ pub struct PlannerConfig {
     /// In the task-graphs plan, a task of at most this many rows is scanned exactly even when it has a graph
     /// (an exact scan of a small task costs less than a graph walk, and is exact).
     pub task_exact_max_rows: usize,
-    /// Graph walks rank candidates by int8 codes of the vectors (a quarter of the memory traffic) and
-    /// re-score their results exactly; exact scans always use f32.
-    pub int8_walk: bool,
-    /// int8 walks re-score only their best max(k, `rescore`) rows in f32 (0: all `ef`): a row's f32 is 24
-    /// cache lines at 384-d, its int8 record 6, and the int8 ranking errs by far less than the gap between
-    /// a top-k row and the rows ranked this far down.
+    /// Sets of at least this fraction of the index go to the global graph (its beam widened by
+    /// 1/fraction); smaller ones to the per-task graphs.
+    pub graph_min_fraction: f64,
+    /// What graph walks rank candidates by (and small tasks are scanned by).
+    pub walk_codes: WalkCodes,
+    /// Quantised walks re-score only their best max(k, `rescore`) rows in f32 (0: all `ef`): a row's f32 is
+    /// 24 cache lines at 384-d, its int8 record 6, and the int8 ranking errs by far less than the gap
+    /// between a top-k row and the rows ranked this far down.
     pub rescore: usize,
-    /// Bits per code of the graph walks' ranking with `int8_walk`: 4 (half the cache lines of 8; a walk's
-    /// results are then re-scored in int8 before the f32 re-score of the best `rescore`) or 8 (any other
-    /// value). Entry tables and the refine step's scans stay int8.
-    pub walk_bits: u8,
-    /// Graph walks prefetch the rows of a node's neighbours a few ahead of scoring them (and re-scoring
-    /// prefetches its f32 rows), so their cache misses overlap.
-    pub prefetch: bool,
-    /// Parallel walks: the caller's thread takes part (a rayon scope in place, `par.rs`) instead of handing
-    /// every walk to the pool and waiting.
-    pub inline_walks: bool,
-    /// Task-graphs plan: walk the task graphs (and scan the small tasks) in parallel on rayon's pool.
-    pub parallel_walks: bool,
+    /// Where the task-graphs plan's walks and scan (and the refine walks run ahead) run.
+    pub threads: Threads,
     /// Global-graph plan: also walk the own graphs (or scan) of up to this many tasks of its top k, and merge
-    /// (the refine step).
+    /// (the refine step). The refine walks start on layer 0 from the global walk's rows of their task.
     pub refine_tasks: usize,
-    /// The refine step's task-graph walks start from the global graph's results of their task (on layer 0)
-    /// instead of descending from the task graph's entry point.
-    pub refine_seeded: bool,
-    /// With `parallel_walks` and the entry table: the refine walks of the tasks of the table's best rows run
-    /// beside the global walk (from the table's rows); a task of the global top k not guessed so is walked
-    /// after it, as without.
-    pub refine_ahead: bool,
-    /// The refine step scans a task without a graph by its int8 codes and re-scores the best in f32 (not an
-    /// exact f32 scan).
-    pub refine_int8_scan: bool,
-    /// The task-graphs plan scans its tasks without a graph (or small enough to scan) by their int8 codes
-    /// and re-scores the best in f32, as `refine_int8_scan` does. (The exact plan, ≤ `exact_max_rows`
-    /// allowed rows, always scans in f32.)
-    pub task_int8_scan: bool,
     /// First `ef` of the refine step's task-graph walks.
     pub refine_ef: usize,
-    /// int8 walks of the global graph start on layer 0 from the `upper_ef` rows of its entry table most
-    /// similar to the query, instead of descending the upper layers with a beam that wide.
-    pub entry_table: bool,
-    /// The same for task-graph walks (`task_upper_ef` rows).
-    pub task_entry_table: bool,
-    /// Entry-table rows scanned by a walk of a graph of n rows: n / `table_stride`, within
+    /// When the refine walks run.
+    pub refine_start: RefineStart,
+    /// Entry-table rows scanned by a global walk over n rows: n / `table_stride`, within
     /// [`table_min`, `table_max`] (and the table's size).
     pub table_stride: usize,
     pub table_min: usize,
     pub table_max: usize,
+    /// Quantised global-graph walks start on layer 0 from the `upper_ef` rows of its entry table most
+    /// similar to the query (f32 walks: the beam width on the upper layers).
+    pub upper_ef: usize,
+    /// Task-graph walks: the beam width on their upper layers.
+    pub task_upper_ef: usize,
     /// Task-graphs plan over several graphs: first walk each at this `ef` (0: no probe), then walk at
     /// `task_ef` only those that placed a row in the merged top k.
     pub probe_ef: usize,
-    /// Probes start from the rows of their task among the global graph's entry table (scanned once for all
-    /// of them) instead of descending their graphs' upper layers.
-    pub probe_from_table: bool,
-    /// Global-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
-    pub upper_ef: usize,
-    /// Task-graph walks: seeds taken from the entry table (without it: the beam width on the upper layers).
-    pub task_upper_ef: usize,
-    /// Sets of at least this fraction of the index go to the global graph (its beam widened by
-    /// 1/fraction); smaller ones to the per-task graphs.
-    pub graph_min_fraction: f64,
     /// First `ef` of a global-graph search (raised to k when k is larger).
     pub ef: usize,
     /// First `ef` of a task-graph walk (raised to k when k is larger).
@@ -92,40 +139,25 @@ impl Default for PlannerConfig {
         Self {
             exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
             task_exact_max_rows: DEFAULT_EXACT_MAX_ROWS,
-            int8_walk: true,
+            graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
+            walk_codes: WalkCodes::default(),
             rescore: DEFAULT_RESCORE,
-            walk_bits: DEFAULT_WALK_BITS,
-            prefetch: true,
-            parallel_walks: true,
-            inline_walks: true,
+            threads: Threads::default(),
             refine_tasks: DEFAULT_REFINE_TASKS,
-            refine_seeded: true,
             refine_ef: DEFAULT_REFINE_EF,
-            refine_int8_scan: true,
-            task_int8_scan: true,
-            // Measured at 1M rows unfiltered (docs/BENCHMARKS.md, Index): p50 1.2 vs 1.4 ms, but p99 2.7–3.1
-            // vs 2.0–2.1 ms (the goal is p99): waking a pool thread from the caller's costs the tail.
-            refine_ahead: false,
-            entry_table: true,
-            // Measured at 1M rows (docs/BENCHMARKS.md, Index): no latency gain on task graphs (a task's few
-            // clusters are found by a 16-wide descent), while the scan costs up to 4 096 rows per walk.
-            task_entry_table: false,
+            refine_start: RefineStart::default(),
             // 2 048 rows from 32k rows up. Without the refine step, at 1M a 2 048-row prefix gave unfiltered
             // recall@10 0.9825, 3 906 rows 0.9925; with it (and 4-bit walks) 2 048 gave the recall of 4 096 on
             // three query sets for 6–11% lower p50. At 100k 390 rows gave 0.995 where the descent gave 1.0.
             table_stride: 16,
             table_min: 64,
             table_max: 2048,
+            upper_ef: DEFAULT_UPPER_EF,
+            task_upper_ef: DEFAULT_TASK_UPPER_EF,
             // Measured at 1M rows (docs/BENCHMARKS.md, Index), with task_upper_ef 8: at 36% 12 gave the recall@10
             // of 16 on two query sets for ~15% fewer rows scored; 8 lost 0.0005 on one. On 2026-12-18's
             // slower machine 8 kept the recall@10 of 12 (0.9990 at 33%) for 5% fewer rows and 15% less time.
             probe_ef: 8,
-            // Measured at 1M rows (docs/BENCHMARKS.md, Index): at 36% 18% fewer rows scored, but p50 0.07–0.2
-            // ms higher: the table scan runs before the parallel walks, on one core.
-            probe_from_table: false,
-            upper_ef: DEFAULT_UPPER_EF,
-            task_upper_ef: DEFAULT_TASK_UPPER_EF,
-            graph_min_fraction: DEFAULT_GRAPH_MIN_FRACTION,
             ef: DEFAULT_EF,
             task_ef: DEFAULT_TASK_EF,
             ef_max: 4096,
@@ -133,11 +165,7 @@ impl Default for PlannerConfig {
     }
 }
 
-/// 4-bit walks: measured at 1M rows (docs/BENCHMARKS.md, Index), recall@10 within 0.0005 of 8-bit ones
-/// or better, p99 at 33% 1.38–1.71 → 0.74–0.86 ms.
-pub const DEFAULT_WALK_BITS: u8 = 4;
-
-/// Rows an int8 walk re-scores (at least k). Measured at 1M rows (docs/BENCHMARKS.md, Index).
+/// Rows a quantised walk re-scores in f32 (at least k). Measured at 1M rows (docs/BENCHMARKS.md, Index).
 pub const DEFAULT_RESCORE: usize = 32;
 /// Measured (docs/BENCHMARKS.md, Index): exact scans are memory-bound at ~0.1 µs a row, so 3 000 rows cost
 /// ~0.3 ms; 10 000 rows cost 1.3–5.6 ms p50 at 1M (two machines), where the task graphs answer in 0.3–0.4 ms.
@@ -159,10 +187,10 @@ pub const DEFAULT_UPPER_EF: usize = 32;
 /// Starting `ef` of a task-graph walk. Measured at 1M rows (docs/BENCHMARKS.md, Index): at 10% / 33%
 /// selectivity 64 gave recall@10 0.999 / 0.9985 at p99 1.27 / 2.42 ms, 128 gave 1.0 / 0.9995 at ~2 / ~5 ms.
 pub const DEFAULT_TASK_EF: usize = 64;
-/// Seeds from the entry table (or, without it, upper-layer beam) of a task-graph walk: a task graph's few
-/// clusters are reached from a few seeds (1M rows, 10%: recall 0.999 at 16 and at 64 with the descent),
-/// unlike the global graph's (`links::UPPER_EF`). With six-line int8 records 8 kept the recall@10 of 16 at
-/// 11% and 36% on two query sets for ~7% fewer rows scored and a lower p50.
+/// Upper-layer beam of a task-graph walk: a task graph's few clusters are reached from a few seeds (1M
+/// rows, 10%: recall 0.999 at 16 and at 64), unlike the global graph's (`links::UPPER_EF`). With six-line
+/// int8 records 8 kept the recall@10 of 16 at 11% and 36% on two query sets for ~7% fewer rows scored and
+/// a lower p50.
 pub const DEFAULT_TASK_UPPER_EF: usize = 8;
 
 /// Measured at 1M rows, unfiltered, entry table on (docs/BENCHMARKS.md, Index; two query sets): the global
@@ -240,5 +268,21 @@ mod tests {
         assert_eq!(choose(&cfg, n / 2, n, None), Plan::Graph);
         assert_eq!(choose(&cfg, n, n, None), Plan::Graph);
         assert_eq!(choose(&cfg, 10, n, Some(Plan::Graph)), Plan::Graph);
+    }
+
+    #[test]
+    fn choices_parse_the_names_they_print() {
+        for c in [WalkCodes::F32, WalkCodes::Int8, WalkCodes::Int4] {
+            assert_eq!(c.to_string().parse::<WalkCodes>(), Ok(c));
+        }
+        for t in [Threads::Parallel, Threads::Serial] {
+            assert_eq!(t.to_string().parse::<Threads>(), Ok(t));
+        }
+        for r in [RefineStart::AfterGlobal, RefineStart::BesideGlobal] {
+            assert_eq!(r.to_string().parse::<RefineStart>(), Ok(r));
+            // The same names in serialised configs.
+            assert_eq!(serde_json::to_string(&r).unwrap(), format!("\"{r}\""));
+        }
+        assert!("int16".parse::<WalkCodes>().unwrap_err().contains("int4"), "names the choices");
     }
 }

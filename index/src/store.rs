@@ -261,7 +261,6 @@ impl Index {
             row_task,
             task_rows,
             row_pos: Vec::new(),
-            table_tasks: Vec::new(),
             graph,
             task_graphs,
             links: crate::links::Links::empty(),

@@ -8,7 +8,7 @@ use std::sync::{Mutex, OnceLock};
 mod data;
 
 use data::{DataConfig, pick_tasks, synth_with_queries};
-use raap_index::{GraphParams, Index, Plan, PlannerConfig};
+use raap_index::{GraphParams, Index, Plan, PlannerConfig, RefineStart, Threads, WalkCodes};
 
 /// One 5k index for both tests (building it dominates their time).
 fn shared() -> &'static Mutex<(Index, Vec<Vec<f32>>)> {
@@ -46,55 +46,41 @@ fn filtered_recall_and_count_at_several_selectivities() {
         // Exercise the graph paths even for small sets: a low exact limit, and each plan forced.
         for (planner, force) in [
             (PlannerConfig { exact_max_rows: 100, ..Default::default() }, None),
-            (
-                PlannerConfig { exact_max_rows: 100, task_exact_max_rows: 0, int8_walk: true, ..Default::default() },
-                None,
-            ),
+            (PlannerConfig { exact_max_rows: 100, task_exact_max_rows: 0, ..Default::default() }, None),
             (PlannerConfig::default(), Some(Plan::Graph)),
             (PlannerConfig { task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
-            // The walks without the entry table, probes, seeded refine or prefetch (descents from the top).
+            // Without probes.
+            (PlannerConfig { exact_max_rows: 100, task_exact_max_rows: 0, probe_ef: 0, ..Default::default() }, None),
+            // f32 walks: descents from the top (no entry table), small tasks scanned in f32.
             (
                 PlannerConfig {
+                    walk_codes: WalkCodes::F32,
                     exact_max_rows: 100,
                     task_exact_max_rows: 0,
-                    entry_table: false,
-                    probe_ef: 0,
-                    refine_seeded: false,
-                    prefetch: false,
                     ..Default::default()
                 },
                 None,
             ),
-            (PlannerConfig { entry_table: false, ..Default::default() }, Some(Plan::Graph)),
-            // Task graphs from their entry tables.
+            (PlannerConfig { walk_codes: WalkCodes::F32, ..Default::default() }, Some(Plan::Graph)),
+            // Serial walks (the caller alone).
             (
-                PlannerConfig { task_entry_table: true, task_exact_max_rows: 0, table_stride: 4, ..Default::default() },
-                Some(Plan::TaskGraphs),
-            ),
-            // Parallel walks handed wholly to rayon's pool (the caller not taking part).
-            (
-                PlannerConfig { inline_walks: false, task_exact_max_rows: 0, ..Default::default() },
+                PlannerConfig { threads: Threads::Serial, task_exact_max_rows: 0, ..Default::default() },
                 Some(Plan::TaskGraphs),
             ),
             // Refine walks beside the global walk, of two tasks.
-            (PlannerConfig { refine_ahead: true, refine_tasks: 2, ..Default::default() }, Some(Plan::Graph)),
-            // Probes from the global entry table, every walk's rows re-scored, small tasks scanned in f32
-            // (in the refine step and the task-graphs plan).
             (
-                PlannerConfig {
-                    probe_from_table: true,
-                    rescore: 0,
-                    refine_int8_scan: false,
-                    task_int8_scan: false,
-                    task_exact_max_rows: 0,
-                    ..Default::default()
-                },
+                PlannerConfig { refine_start: RefineStart::BesideGlobal, refine_tasks: 2, ..Default::default() },
+                Some(Plan::Graph),
+            ),
+            // Every walk's rows re-scored.
+            (PlannerConfig { rescore: 0, task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
+            (PlannerConfig { rescore: 0, ..Default::default() }, Some(Plan::Graph)),
+            // 8-bit walks (the default ranks by 4-bit codes).
+            (
+                PlannerConfig { walk_codes: WalkCodes::Int8, task_exact_max_rows: 0, ..Default::default() },
                 Some(Plan::TaskGraphs),
             ),
-            (PlannerConfig { rescore: 0, refine_int8_scan: false, ..Default::default() }, Some(Plan::Graph)),
-            // 8-bit walks (the default ranks by 4-bit codes).
-            (PlannerConfig { walk_bits: 8, task_exact_max_rows: 0, ..Default::default() }, Some(Plan::TaskGraphs)),
-            (PlannerConfig { walk_bits: 8, ..Default::default() }, Some(Plan::Graph)),
+            (PlannerConfig { walk_codes: WalkCodes::Int8, ..Default::default() }, Some(Plan::Graph)),
         ] {
             index.planner = planner;
             let (mut hit, mut want) = (0, 0);
@@ -131,8 +117,8 @@ fn never_fewer_than_k_even_when_the_graph_comes_up_short() {
         ef: 10,
         task_ef: 10,
         ef_max: 10,
-        int8_walk: false,
-        parallel_walks: false,
+        walk_codes: WalkCodes::F32,
+        threads: Threads::Serial,
         refine_tasks: 0,
         upper_ef: 16,
         task_upper_ef: 16,

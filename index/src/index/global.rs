@@ -4,7 +4,7 @@ use super::score::Query;
 use crate::Index;
 use crate::exact::Scored;
 use crate::par;
-use crate::planner::SearchStats;
+use crate::planner::{RefineStart, SearchStats, Threads, WalkCodes};
 
 impl Index {
     /// The global graph, post-filtered: its beam is widened by 1/fraction so it holds about `ef` allowed
@@ -26,7 +26,7 @@ impl Index {
         }
         let mut ef = self.planner.ef.max(k);
         // The entry table is scanned once for every try.
-        let table_seeds = if self.planner.int8_walk && self.planner.entry_table {
+        let table_seeds = if self.planner.walk_codes != WalkCodes::F32 {
             self.links.entry_nodes(
                 self.table_query(q),
                 self.planner.table_rows(self.links.len()),
@@ -39,7 +39,7 @@ impl Index {
         // Refine ahead: the tasks of the table's best rows are (nearly always) those of the global walk's top
         // k, so their walks run beside the global walk on the other core instead of after it.
         let mut ahead: Vec<u32> = Vec::new();
-        if self.planner.refine_ahead && self.planner.parallel_walks {
+        if self.planner.refine_start == RefineStart::BesideGlobal && self.planner.threads == Threads::Parallel {
             for &r in &table_rows {
                 let t = self.row_task[r as usize];
                 if ahead.len() < self.planner.refine_tasks && mask[t as usize] && !ahead.contains(&t) {
@@ -58,7 +58,7 @@ impl Index {
                 // Through `par` rather than `rayon::join`, which from the caller's thread would hand both
                 // walks to the pool and wait for its workers to wake (see par.rs).
                 let base = SearchStats { rows_scored: 0, graph_tries: 0, ef: 0, ..*stats };
-                let mut pieces = par::run_all(2, self.planner.inline_walks, |i| match i {
+                let mut pieces = par::run_all(2, |i| match i {
                     0 => Ahead::Global(global()),
                     _ => {
                         let mut side = base;
@@ -87,8 +87,7 @@ impl Index {
                     None => (Vec::new(), Vec::new()),
                 };
                 // The whole allowed beam seeds the refine walks; only its best rows are re-scored.
-                let seeds: Vec<u32> =
-                    if self.planner.refine_seeded { found.iter().map(|s| s.row).collect() } else { Vec::new() };
+                let seeds: Vec<u32> = found.iter().map(|s| s.row).collect();
                 self.rescore(q, &mut found, self.rescore_rows(k));
                 return Some(self.refine(q, found, &seeds, k, &done, refined, stats));
             }
@@ -103,7 +102,7 @@ impl Index {
     /// `refine_tasks` tasks among them: at 1M rows the global graph misses parts of a cluster that the
     /// smaller task graphs reach (docs/BENCHMARKS.md, Index).
     /// `found`: the global graph's best allowed rows, best first (exact similarities); `seeds` start the
-    /// task walks (the whole allowed beam with `refine_seeded`, else none).
+    /// task walks (the whole allowed beam).
     /// Tasks in `done` were walked ahead (their results `refined`); only the others are walked here.
     #[allow(clippy::too_many_arguments)] // one call site; the pieces are the global walk's state
     fn refine(

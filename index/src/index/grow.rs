@@ -25,7 +25,6 @@ impl Index {
             row_task: Vec::new(),
             task_rows: Vec::new(),
             row_pos: Vec::new(),
-            table_tasks: Vec::new(),
             graph: graph::build(&[], dim, &[], params),
             task_graphs: Vec::new(),
             links: Links::empty(),
@@ -130,16 +129,16 @@ impl Index {
         for rows in &self.task_rows {
             rows.iter().enumerate().for_each(|(i, &r)| self.row_pos[r as usize] = i as u32);
         }
-        let with_table = |g: &Graph| {
+        let with_codes = |g: &Graph| {
             let mut links = Links::of(g);
-            links.attach_table(&self.quant, &self.quant4);
             links.attach_codes4(&self.quant4);
             links
         };
-        let task_links = self.task_graphs.iter().map(|g| g.as_ref().map(with_table)).collect();
-        self.links = with_table(&self.graph);
+        // Only global walks start from an entry table; task graphs descend (docs/index.md, "Entry table").
+        let task_links = self.task_graphs.iter().map(|g| g.as_ref().map(with_codes)).collect();
+        let mut links = with_codes(&self.graph);
+        links.attach_table(&self.quant, &self.quant4);
+        self.links = links;
         self.task_links = task_links;
-        self.table_tasks =
-            self.links.table_nodes().iter().map(|&n| self.row_task[self.links.row_of(n) as usize]).collect();
     }
 }

@@ -83,8 +83,6 @@ pub struct Index {
     pub(crate) task_rows: Vec<Vec<u32>>,
     /// Position of each row in its task's row list (its node in the task's graph; made with the links).
     pub(crate) row_pos: Vec<u32>,
-    /// Task of each entry of the global graph's entry table, in table order (made with the links).
-    pub(crate) table_tasks: Vec<u32>,
     /// The global graph over every row (for dense filters).
     pub(crate) graph: Graph,
     /// Each task's own graph, for tasks of more than `params.task_graph_min_rows` rows (sparse filters).
@@ -92,9 +90,9 @@ pub struct Index {
     /// Flat copies of the graphs' links, which searches walk (see [`crate::links`]).
     pub(crate) links: Links,
     pub(crate) task_links: Vec<Option<Links>>,
-    /// int8 codes of `vectors` for graph walks (`PlannerConfig::int8_walk`), made with the links.
+    /// int8 codes of `vectors` for int8 walks, re-scoring, entry tables and scans, made with the links.
     pub(crate) quant: QuantMatrix,
-    /// 4-bit codes of `vectors` for graph walks (`PlannerConfig::walk_bits` 4), made with the links.
+    /// 4-bit codes of `vectors` for 4-bit walks (`WalkCodes::Int4`), made with the links.
     pub(crate) quant4: Quant4Matrix,
     pub(crate) params: GraphParams,
     /// Planner settings used by [`Index::search`]; change freely.

@@ -7,16 +7,15 @@ use crate::Index;
 use crate::exact::{Scored, TopK, scan_rows};
 use crate::links::Links;
 use crate::par;
-use crate::planner::SearchStats;
+use crate::planner::{SearchStats, Threads, WalkCodes};
 
 impl Index {
     /// Each allowed task's own graph (unfiltered walks), exact scans of the allowed tasks without one (or
-    /// small enough to scan, or whose graph came up short at `ef_max`), merged. With `parallel_walks` the
+    /// small enough to scan, or whose graph came up short at `ef_max`), merged. With `Threads::Parallel` the
     /// walks and the scan run on rayon's pool (each is independent; the merge is the same).
     /// `seeds` (sorted or not) start each walk on layer 0 where they are nodes of its graph.
-    /// `refining` (the refine step, which improves an approximate answer): every task with a graph walks it,
-    /// and with `refine_int8_scan` the others are scanned by int8 codes (see [`Index::scan_int8`]); outside
-    /// the refine step `task_int8_scan` says the same.
+    /// `refining` (the refine step, which improves an approximate answer): every task with a graph walks it.
+    /// With quantised walks the tasks without one are scanned by int8 codes (see [`Index::scan_int8`]).
     pub(super) fn search_task_graphs(
         &self,
         q: &Query,
@@ -36,8 +35,7 @@ impl Index {
                 None => small.push(rows),
             }
         }
-        let int8_scan = self.planner.int8_walk
-            && if refining { self.planner.refine_int8_scan } else { self.planner.task_int8_scan };
+        let int8_scan = self.planner.walk_codes != WalkCodes::F32;
         let scan = || {
             if int8_scan {
                 self.scan_int8(q, &small, k)
@@ -45,7 +43,7 @@ impl Index {
                 scan_rows(self.vectors.as_slice(), self.dim, small.iter().copied(), q, k)
             }
         };
-        let parallel = self.planner.parallel_walks;
+        let parallel = self.planner.threads == Threads::Parallel;
         // Two phases when several graphs are walked: a narrow probe of each, then a full walk (from the
         // probe's rows) only of the graphs that placed a row in the merged top k. Most allowed tasks hold
         // none of the query's neighbours; a probe of one costs a fraction of a full walk. (Not in the
@@ -56,28 +54,16 @@ impl Index {
             (false, false) => self.planner.refine_ef,
             (false, true) => self.planner.task_ef,
         };
-        let probe_seeds = if probing && self.planner.probe_from_table && self.planner.int8_walk {
-            self.probe_seeds(q, &graphs)
-        } else {
-            Vec::new()
-        };
         // Pieces: one walk per graph, then the scan (when there are small tasks). Worth a thread hop only
         // with two or more.
         let pieces = graphs.len() + usize::from(!small.is_empty());
         let piece = |i: usize| match graphs.get(i) {
-            Some(&(t, links)) => {
-                let seeds = probe_seeds.get(i).map_or(seeds, Vec::as_slice);
-                Piece::Walk(self.walk_task(t, links, q, seeds, first_ef, k))
-            }
+            Some(&(t, links)) => Piece::Walk(self.walk_task(t, links, q, seeds, first_ef, k)),
             None => Piece::Scan(scan()),
         };
         let mut walks: Vec<TaskWalk> = Vec::with_capacity(graphs.len());
         let mut merged: Vec<Scored> = Vec::new();
-        let done: Vec<Piece> = if parallel {
-            par::run_all(pieces, self.planner.inline_walks, piece)
-        } else {
-            (0..pieces).map(piece).collect()
-        };
+        let done: Vec<Piece> = if parallel { par::run_all(pieces, piece) } else { (0..pieces).map(piece).collect() };
         for p in done {
             match p {
                 Piece::Walk(w) => walks.push(w),
@@ -103,11 +89,8 @@ impl Index {
                 let from: Vec<u32> = walks[placed[j]].found.iter().map(|s| s.row).collect();
                 self.walk_task(t, links, q, &from, self.planner.task_ef, k)
             };
-            let again: Vec<TaskWalk> = if parallel {
-                par::run_all(placed.len(), self.planner.inline_walks, full)
-            } else {
-                (0..placed.len()).map(full).collect()
-            };
+            let again: Vec<TaskWalk> =
+                if parallel { par::run_all(placed.len(), full) } else { (0..placed.len()).map(full).collect() };
             again.iter().for_each(|w| note(w, &mut merged));
         }
         let mut top = TopK::new(k);
@@ -117,68 +100,10 @@ impl Index {
         merged.into_iter().for_each(|s| top.push(s));
         top.into_sorted()
     }
-
-    /// Seeds of the probes of `graphs`: the global entry table is scanned once and each graph gets the rows
-    /// of its task among it, best first (at most `task_upper_ef`), so its probe starts on layer 0 near the
-    /// query instead of descending its own upper layers (a graph with no row in the table descends).
-    fn probe_seeds(&self, q: &Query, graphs: &[(u32, &Links)]) -> Vec<Vec<u32>> {
-        let rows = self.planner.table_rows(self.links.len());
-        let scored = self.links.table_scores(self.table_query(q), rows);
-        let mut slot = vec![usize::MAX; self.tasks.len()];
-        graphs.iter().enumerate().for_each(|(i, &(t, _))| slot[t as usize] = i);
-        let mut buckets: Vec<Vec<(f32, u32)>> = vec![Vec::new(); graphs.len()];
-        let nodes = self.links.table_nodes();
-        for &(sim, i) in &scored {
-            if let Some(b) = buckets.get_mut(slot[self.table_tasks[i as usize] as usize]) {
-                b.push((sim, self.links.row_of(nodes[i as usize])));
-            }
-        }
-        let keep = self.planner.task_upper_ef.max(1);
-        buckets
-            .into_iter()
-            .map(|mut b| {
-                b.sort_unstable_by(|x, y| y.0.total_cmp(&x.0));
-                b.into_iter().take(keep).map(|(_, r)| r).collect()
-            })
-            .collect()
-    }
 }
 
 /// One piece of the task-graphs plan's work.
 enum Piece {
     Walk(TaskWalk),
     Scan(Vec<Scored>),
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::index::tests::small_index;
-
-    #[test]
-    fn probes_are_seeded_with_their_tasks_best_table_rows() {
-        let index = small_index();
-        let graphs: Vec<(u32, &Links)> =
-            (0..3u32).map(|t| (t, index.task_links[t as usize].as_ref().expect("a graph"))).collect();
-        let q = index.vector(42).to_vec();
-        // Tables are scanned by the walks' (4-bit) codes.
-        let qq = index.quant4.query(&q);
-        let seeds = index.probe_seeds(&index.query_of(&q), &graphs[1..]);
-        assert_eq!(seeds.len(), 2, "one list per graph asked for");
-        let scanned = &index.links.table_nodes()[..index.planner.table_rows(index.len())];
-        for (s, t) in seeds.iter().zip(1u32..) {
-            assert!(!s.is_empty() && s.len() <= index.planner.task_upper_ef, "task {t}: {} seeds", s.len());
-            assert!(s.iter().all(|&r| index.row_task_of(r) == t), "task {t}: its own rows only");
-            let sims: Vec<f32> = s.iter().map(|&r| index.quant4.sim(r, &qq)).collect();
-            assert!(sims.windows(2).all(|w| w[0] >= w[1]), "best first");
-            let mut theirs: Vec<f32> = scanned
-                .iter()
-                .map(|&n| index.links.row_of(n))
-                .filter(|&r| index.row_task_of(r) == t)
-                .map(|r| index.quant4.sim(r, &qq))
-                .collect();
-            theirs.sort_by(|a, b| b.total_cmp(a));
-            assert_eq!(sims, theirs[..s.len()], "task {t}: the best of its scanned table rows");
-        }
-    }
 }

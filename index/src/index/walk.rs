@@ -5,13 +5,14 @@ use super::score::Query;
 use crate::Index;
 use crate::exact::{Scored, dot, scan_rows};
 use crate::links::Links;
+use crate::planner::WalkCodes;
 use crate::quant::prefetch_bytes;
 
 impl Index {
-    /// The `ef` best rows of one graph walk, best first: ranked by the int8 codes (approximate similarities;
-    /// see [`Index::rescore`]) when the planner says so, else scored exactly in f32 throughout.
+    /// The `ef` best rows of one graph walk, best first: ranked by the planner's `walk_codes` (approximate
+    /// similarities for quantised codes; see [`Index::rescore`]), neighbours' records prefetched ahead.
     /// `seeds`: nodes of `links` near `q` that start the walk on layer 0 (see [`Links::search_by`]; from
-    /// [`Index::seed_nodes`]); without them an int8 walk starts from the entry table where it has one.
+    /// [`Index::seed_nodes`] or the entry table); without them the walk descends the upper layers.
     /// Returns the rows and how many rows the walk scored.
     pub(super) fn walk(
         &self,
@@ -21,49 +22,22 @@ impl Index {
         ef: usize,
         upper_ef: usize,
     ) -> (Vec<Scored>, u32) {
-        let on = self.planner.prefetch;
-        if !self.planner.int8_walk {
-            let prefetch_f32 = |r: u32| {
-                if on {
-                    prefetch_bytes(bytemuck::cast_slice(self.vector(r)))
-                }
-            };
-            return links.search_by(|r| dot(self.vector(r), q), prefetch_f32, seeds, ef, upper_ef);
-        }
-        let qq = &q.codes;
-        let prefetch_i8 = |r: u32| {
-            if on {
-                self.quant.prefetch(r)
+        match self.planner.walk_codes {
+            WalkCodes::F32 => {
+                let prefetch = |r: u32| prefetch_bytes(bytemuck::cast_slice(self.vector(r)));
+                links.search_by(|r| dot(self.vector(r), q), prefetch, seeds, ef, upper_ef)
             }
-        };
-        let table_seeds;
-        let tabled =
-            if std::ptr::eq(links, &self.links) { self.planner.entry_table } else { self.planner.task_entry_table };
-        let seeds = if seeds.is_empty() && tabled {
-            table_seeds = links.entry_nodes(self.table_query(q), self.planner.table_rows(links.len()), upper_ef);
-            &table_seeds[..]
-        } else {
-            seeds
-        };
-        if self.planner.walk_bits == 4 {
-            let q4 = &q.codes4;
+            WalkCodes::Int8 => {
+                links.search_by(|r| self.quant.sim(r, &q.codes), |r| self.quant.prefetch(r), seeds, ef, upper_ef)
+            }
             // A graph over a subset of the rows reads its own node-ordered copy (no node → row lookup).
-            if let Some(c4) = links.codes4() {
-                let prefetch_node = |n: u32| {
-                    if on {
-                        c4.prefetch(n)
-                    }
-                };
-                return links.search_nodes(|n| c4.sim(n, q4), prefetch_node, seeds, ef, upper_ef);
-            }
-            let prefetch_4 = |r: u32| {
-                if on {
-                    self.quant4.prefetch(r)
+            WalkCodes::Int4 => match links.codes4() {
+                Some(c4) => links.search_nodes(|n| c4.sim(n, &q.codes4), |n| c4.prefetch(n), seeds, ef, upper_ef),
+                None => {
+                    links.search_by(|r| self.quant4.sim(r, &q.codes4), |r| self.quant4.prefetch(r), seeds, ef, upper_ef)
                 }
-            };
-            return links.search_by(|r| self.quant4.sim(r, q4), prefetch_4, seeds, ef, upper_ef);
+            },
         }
-        links.search_by(|r| self.quant.sim(r, qq), prefetch_i8, seeds, ef, upper_ef)
     }
 
     /// The nodes of task `t`'s graph `links` among `rows` (rows of other tasks dropped): a row's node is its

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use clap::Args;
-use raap_index::{GraphParams, PlannerConfig};
+use raap_index::{GraphParams, PlannerConfig, RefineStart, Threads, WalkCodes};
 
 /// `raap-index bench`.
 #[derive(Args, Debug)]
@@ -64,55 +64,29 @@ pub struct PlannerArgs {
     /// Planner: allowed fraction from which the global graph is used (list).
     #[arg(long, value_delimiter = ',')]
     graph_min_fraction: Vec<f64>,
-    /// Planner: walk graphs on int8 codes, re-scoring in f32 (list of true/false).
+    /// Planner: what graph walks rank by: int4, int8 or f32 (list).
     #[arg(long, value_delimiter = ',')]
-    int8_walk: Vec<bool>,
-    /// Planner: prefetch neighbours' rows during graph walks (list of true/false).
+    walk_codes: Vec<WalkCodes>,
+    /// Planner: where a search's independent walks run: parallel or serial (list).
     #[arg(long, value_delimiter = ',')]
-    prefetch: Vec<bool>,
-    /// Planner: the caller's thread takes part in parallel walks (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    inline_walks: Vec<bool>,
-    /// Planner: walk task graphs in parallel (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    parallel_walks: Vec<bool>,
+    threads: Vec<Threads>,
     /// Planner: tasks of the global graph's top k whose own graphs are walked too (list).
     #[arg(long, value_delimiter = ',')]
     refine_tasks: Vec<usize>,
-    /// Planner: refine walks start from the global graph's results (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    refine_seeded: Vec<bool>,
-    /// Planner: task-graph walks start from their entry table (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    task_entry_table: Vec<bool>,
-    /// Planner: global-graph walks start from the entry table instead of the upper layers (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    entry_table: Vec<bool>,
     /// Planner: ef of the task-graph probes, 0 for none (list).
     #[arg(long, value_delimiter = ',')]
     probe_ef: Vec<usize>,
-    /// Planner: rows an int8 walk re-scores in f32, at least k; 0 for all (list).
+    /// Planner: rows a quantised walk re-scores in f32, at least k; 0 for all (list).
     #[arg(long, value_delimiter = ',')]
     rescore: Vec<usize>,
-    /// Planner: bits per code of int8 walks' ranking, 4 or 8 (list).
-    #[arg(long, value_delimiter = ',')]
-    walk_bits: Vec<u8>,
-    /// Planner: the refine step scans tasks without a graph by int8 codes (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    refine_int8_scan: Vec<bool>,
-    /// Planner: the task-graphs plan scans tasks without a graph by int8 codes (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    task_int8_scan: Vec<bool>,
-    /// Planner: probes start from their task's rows of the global entry table (list of true/false).
-    #[arg(long, value_delimiter = ',')]
-    probe_from_table: Vec<bool>,
     /// Planner: first ef of the refine step's task-graph walks (list).
     #[arg(long, value_delimiter = ',')]
     refine_ef: Vec<usize>,
-    /// Planner: refine walks of the guessed tasks run beside the global walk (list of true/false).
+    /// Planner: when refine walks run: after_global, or beside_global for the tasks guessed from the entry
+    /// table (list).
     #[arg(long, value_delimiter = ',')]
-    refine_ahead: Vec<bool>,
-    /// Planner: a walk scans n / this many entry-table rows of a graph of n rows (list).
+    refine_start: Vec<RefineStart>,
+    /// Planner: a global walk scans n / this many entry-table rows of a graph of n rows (list).
     #[arg(long, value_delimiter = ',')]
     table_stride: Vec<usize>,
     /// Planner: at most this many entry-table rows (list).
@@ -154,22 +128,13 @@ impl PlannerArgs {
         g = expand(g, &self.ef, |p, v| p.ef = v);
         g = expand(g, &self.task_ef, |p, v| p.task_ef = v);
         g = expand(g, &self.graph_min_fraction, |p, v| p.graph_min_fraction = v);
-        g = expand(g, &self.int8_walk, |p, v| p.int8_walk = v);
-        g = expand(g, &self.prefetch, |p, v| p.prefetch = v);
-        g = expand(g, &self.inline_walks, |p, v| p.inline_walks = v);
-        g = expand(g, &self.parallel_walks, |p, v| p.parallel_walks = v);
+        g = expand(g, &self.walk_codes, |p, v| p.walk_codes = v);
+        g = expand(g, &self.threads, |p, v| p.threads = v);
         g = expand(g, &self.refine_tasks, |p, v| p.refine_tasks = v);
-        g = expand(g, &self.refine_seeded, |p, v| p.refine_seeded = v);
-        g = expand(g, &self.entry_table, |p, v| p.entry_table = v);
-        g = expand(g, &self.task_entry_table, |p, v| p.task_entry_table = v);
         g = expand(g, &self.probe_ef, |p, v| p.probe_ef = v);
         g = expand(g, &self.refine_ef, |p, v| p.refine_ef = v);
         g = expand(g, &self.rescore, |p, v| p.rescore = v);
-        g = expand(g, &self.walk_bits, |p, v| p.walk_bits = v);
-        g = expand(g, &self.probe_from_table, |p, v| p.probe_from_table = v);
-        g = expand(g, &self.refine_int8_scan, |p, v| p.refine_int8_scan = v);
-        g = expand(g, &self.task_int8_scan, |p, v| p.task_int8_scan = v);
-        g = expand(g, &self.refine_ahead, |p, v| p.refine_ahead = v);
+        g = expand(g, &self.refine_start, |p, v| p.refine_start = v);
         g = expand(g, &self.table_stride, |p, v| p.table_stride = v);
         g = expand(g, &self.table_max, |p, v| p.table_max = v);
         g = expand(g, &self.upper_ef, |p, v| p.upper_ef = v);

@@ -1,55 +1,33 @@
 //! The bench's Markdown report and its planner variants' labels.
 
-use raap_index::PlannerConfig;
+use raap_index::{PlannerConfig, RefineStart, WalkCodes};
 
 use super::{BenchConfig, SizeReport};
 
 /// A planner variant's row label: its settings.
 pub(super) fn planner_label(p: &PlannerConfig) -> String {
+    let quantised = p.walk_codes != WalkCodes::F32;
     format!(
-        "planner exact≤{} task exact≤{}{} dense≥{} ef={}/{} upper ef {}/{}{}{}{}{}{} refine {}{}{}{} ef {} probe {}{}{}",
+        "planner exact≤{} task exact≤{} dense≥{} ef={}/{} upper ef {}/{} {}{} {} refine {} ef {}{} probe {}{}",
         p.exact_max_rows,
         p.task_exact_max_rows,
-        if p.task_int8_scan { " (int8 scan)" } else { "" },
         p.graph_min_fraction,
         p.ef,
         p.task_ef,
         p.upper_ef,
         p.task_upper_ef,
-        match (p.int8_walk, p.walk_bits) {
-            (true, 4) => " int8/4-bit",
-            (true, _) => " int8",
-            (false, _) => "",
-        },
-        match (p.int8_walk, p.rescore) {
-            (true, 0) => String::new(),
+        p.walk_codes,
+        match (quantised, p.rescore) {
+            (true, 0) => " rescore all".to_string(),
             (true, r) => format!(" rescore {r}"),
             (false, _) => String::new(),
         },
-        if p.prefetch { " prefetch" } else { "" },
-        match (p.entry_table, p.task_entry_table) {
-            (true, true) => " table+tasks",
-            (true, false) => " table",
-            (false, true) => " task table",
-            (false, false) => "",
-        },
-        match (p.parallel_walks, p.inline_walks) {
-            (true, true) => " parallel inline",
-            (true, false) => " parallel",
-            _ => "",
-        },
+        p.threads,
         p.refine_tasks,
-        if p.refine_seeded { " seeded" } else { "" },
-        if p.refine_ahead { " ahead" } else { "" },
-        if p.refine_int8_scan { " int8 scan" } else { "" },
         p.refine_ef,
+        if p.refine_start == RefineStart::BesideGlobal { " beside global" } else { "" },
         p.probe_ef,
-        if p.probe_from_table { " from table" } else { "" },
-        if p.entry_table || p.task_entry_table {
-            format!(" table {}/{}", p.table_stride, p.table_max)
-        } else {
-            String::new()
-        },
+        if quantised { format!(" table {}/{}", p.table_stride, p.table_max) } else { String::new() },
     )
 }
 
@@ -70,7 +48,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
          sizes; {} queries per selectivity (noisy copies, same noise, of random allowed entries; \"any task\": of random \
          entries), k={}; HNSW M={} ef_construction={}, own \
          graphs for tasks of > {} rows; planner exact_max_rows={} task_exact_max_rows={} graph_min_fraction={} ef={} \
-         task_ef={} upper_ef={} task_upper_ef={} refine_tasks={} ef_max={} walk_bits={}.\n\n",
+         task_ef={} upper_ef={} task_upper_ef={} refine_tasks={} ef_max={} walk_codes={}.\n\n",
         cfg.sizes.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(" / "),
         data.dim,
         data.clusters,
@@ -91,7 +69,7 @@ pub fn markdown(reports: &[SizeReport], cfg: &BenchConfig) -> String {
         cfg.planner.task_upper_ef,
         cfg.planner.refine_tasks,
         cfg.planner.ef_max,
-        cfg.planner.walk_bits,
+        cfg.planner.walk_codes,
     );
     for r in reports {
         s += &format!(
