@@ -7,8 +7,15 @@
 
 use std::time::Instant;
 
-use raap_index::bench::{BenchConfig, pick_tasks, quantile, synth_with_queries};
-use raap_index::{Index, PlannerConfig};
+use raap_index::{Index, PlannerConfig, Threads};
+
+// The bench's generator lives in the binary, not the library: include its file.
+#[allow(dead_code)] // the bench uses more of it than this example
+#[path = "../src/bin/raap-index/bench/data.rs"]
+mod data;
+
+use data::{DataConfig, pick_tasks, synth_with_queries};
+use raap_geometry::quantile;
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -19,7 +26,7 @@ fn main() {
     let n: usize = n.parse().expect("ROWS: a whole number");
     let sel: f64 = sel.parse().expect("SELECTIVITY: a fraction, e.g. 0.3");
     let rounds: usize = rounds.parse().expect("ROUNDS: a whole number");
-    let cfg = BenchConfig::default();
+    let cfg = DataConfig::default();
     // The queries need the generator's clusters; the rows themselves come from the snapshot.
     let (_, maker) = synth_with_queries(n, &cfg);
     let t = Instant::now();
@@ -30,7 +37,7 @@ fn main() {
     let queries = maker.sample(&index, &allowed, 400, &cfg, 99);
     let variants = [
         ("default", PlannerConfig::default()),
-        ("serial walks", PlannerConfig { parallel_walks: false, ..PlannerConfig::default() }),
+        ("serial walks", PlannerConfig { threads: Threads::Serial, ..PlannerConfig::default() }),
     ];
     for (name, planner) in variants {
         index.planner = planner;

@@ -8,9 +8,10 @@
 //! - [`Index::allowed_tasks`] / [`Index::allowed_tasks_with`]: the task filter (threshold + merge groups).
 //! - [`Index::search`]: the planner — exact scan for small allowed sets, filtered HNSW otherwise, never fewer
 //!   than `min(k, allowed rows)` hits.
-//! - [`bench`]: the synthetic benchmark behind `raap-index bench`.
+//!
+//! The synthetic benchmark behind `raap-index bench` (data generator included) lives in the binary
+//! (`src/bin/raap-index/bench/`), not here.
 
-pub mod bench;
 mod build;
 mod error;
 pub mod exact;
@@ -29,7 +30,7 @@ pub use build::{BuildMode, BuildOptions, BuildReport, build_index};
 pub use error::{IndexError, Result};
 pub use graph::GraphParams;
 pub use index::{Hit, Index, NewRows, TaskInfo};
-pub use planner::{Plan, PlannerConfig, SearchStats};
+pub use planner::{Plan, PlannerConfig, RefineStart, SearchStats, Threads, WalkCodes};
 pub use store::{Header, index_dir, read_header};
 pub use tasks::{
     DEFAULT_GROUPS_TOML, DEFAULT_THRESHOLD, MatchReason, MergeGroup, MergeGroups, TaskFilter, TaskFilterConfig,
