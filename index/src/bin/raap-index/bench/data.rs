@@ -198,4 +198,3 @@ pub fn pick_tasks(index: &Index, target: f64) -> Vec<u32> {
     picked.sort_unstable();
     picked
 }
-
