@@ -16,10 +16,13 @@ pub enum Source {
     Hoi4d,
     RamPkl,
     Sim,
+    /// DROID's LeRobot (v3) port: Parquet tables and shared MP4 chunks.
+    DroidLerobot,
 }
 
 impl Source {
-    pub const ALL: [Source; 5] = [Source::DroidRlds, Source::DroidRaw, Source::Hoi4d, Source::RamPkl, Source::Sim];
+    pub const ALL: [Source; 6] =
+        [Source::DroidRlds, Source::DroidRaw, Source::Hoi4d, Source::RamPkl, Source::Sim, Source::DroidLerobot];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -28,6 +31,7 @@ impl Source {
             Source::Hoi4d => "hoi4d",
             Source::RamPkl => "ram_pkl",
             Source::Sim => "sim",
+            Source::DroidLerobot => "droid_lerobot",
         }
     }
 }
@@ -69,6 +73,6 @@ mod tests {
         let err = "droid".parse::<Source>().unwrap_err();
         let msg = err.to_string();
         assert!(msg.contains("\"droid\""), "{msg}");
-        assert!(msg.contains("droid_rlds, droid_raw, hoi4d, ram_pkl, sim"), "{msg}");
+        assert!(msg.contains("droid_rlds, droid_raw, hoi4d, ram_pkl, sim, droid_lerobot"), "{msg}");
     }
 }
