@@ -1,7 +1,8 @@
 //! Video files through FFmpeg (the `ffmpeg-next` bindings on the system's libav*, Debian 12: FFmpeg 5.1).
 //!
-//! - RGB: any codec FFmpeg decodes (DROID's H.264 MP4s, HOI4D's `align_rgb/image.mp4`), converted to RGB24
-//!   with swscale. Written as H.264 (libx264) in MP4, or MPEG-4 part 2 where libx264 is missing.
+//! - RGB: any codec FFmpeg decodes (DROID's H.264 MP4s, HOI4D's `align_rgb/image.mp4`, LeRobot's AV1 chunks),
+//!   converted to RGB24 with swscale; by frame index or by presentation time (seeking, for shared files).
+//!   Written as H.264 (libx264) or AV1 (libsvtav1) in MP4, or MPEG-4 part 2 where libx264 is missing.
 //! - Depth: 16-bit gray in millimetres. The reader accepts any codec whose decoded pixel format is 16-bit
 //!   gray (`gray16le`/`gray16be`: FFV1, PNG-in-AVI, raw video, ...) and refuses others rather than invent mm
 //!   from 8-bit samples. HOI4D's `align_depth/depth_video.avi` is documented only as "decoded with ffmpeg
@@ -13,6 +14,7 @@
 
 mod decode;
 mod encode;
+mod seek;
 
 use std::path::{Path, PathBuf};
 use std::sync::Once;
@@ -21,7 +23,8 @@ pub use decode::{
     VideoInfo, count_frames, probe, read_gray16_frame, read_gray16_frame_range, read_gray16_frames, read_rgb_frame,
     read_rgb_frame_range, read_rgb_frames,
 };
-pub use encode::{Mp4Options, write_gray16_avi, write_rgb_mp4, write_rgb_mp4_with};
+pub use encode::{Mp4Options, VideoCodec, write_gray16_avi, write_rgb_mp4, write_rgb_mp4_with};
+pub use seek::{read_rgb_frame_at, read_rgb_frames_at};
 
 /// What went wrong reading or writing one video file; every variant names the file.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +43,8 @@ pub enum VideoError {
     PixelFormat { path: PathBuf, found: String, expected: &'static str },
     #[error("{}: encoding with {codec} failed: {source}", path.display())]
     Encode { path: PathBuf, codec: &'static str, source: ffmpeg_next::Error },
+    #[error("{}: no frame within the tolerance of {time:.4} s (nearest frames at {before:?} s and {after:?} s)", path.display())]
+    NoFrameAt { path: PathBuf, time: f64, before: Option<f64>, after: Option<f64> },
     #[error("{}: {reason}", path.display())]
     InvalidInput { path: PathBuf, reason: String },
     #[error("{}: {source}", path.display())]
@@ -55,6 +60,7 @@ impl VideoError {
             | VideoError::Decode { path, .. }
             | VideoError::Empty { path }
             | VideoError::FrameOutOfRange { path, .. }
+            | VideoError::NoFrameAt { path, .. }
             | VideoError::PixelFormat { path, .. }
             | VideoError::Encode { path, .. }
             | VideoError::InvalidInput { path, .. }

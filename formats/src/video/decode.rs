@@ -21,8 +21,10 @@ pub struct VideoInfo {
     pub frame_count: Option<usize>,
     /// Average frame rate, frames per second, when known.
     pub fps: Option<f64>,
-    /// FFmpeg's codec name, e.g. `h264`, `ffv1`.
+    /// FFmpeg's codec name, e.g. `h264`, `ffv1`, `av1`.
     pub codec: String,
+    /// The stream's duration in seconds (else the container's), when known.
+    pub duration_s: Option<f64>,
 }
 
 /// Stream metadata only; cheap (no decoding).
@@ -35,6 +37,10 @@ pub fn probe(path: &Path) -> Result<VideoInfo, VideoError> {
         .and_then(|c| c.decoder().video())
         .map_err(|source| VideoError::Open { path: path.to_path_buf(), source })?;
     let frames = stream.frames();
+    let duration_s = match stream.duration() {
+        d if d > 0 => Some(d as f64 * f64::from(stream.time_base())),
+        _ => (input.duration() > 0).then(|| input.duration() as f64 / f64::from(ffmpeg_next::ffi::AV_TIME_BASE)),
+    };
     let rate = stream.avg_frame_rate();
     let fps = (rate.numerator() > 0 && rate.denominator() > 0).then(|| f64::from(rate));
     Ok(VideoInfo {
@@ -43,6 +49,7 @@ pub fn probe(path: &Path) -> Result<VideoInfo, VideoError> {
         frame_count: (frames > 0).then_some(frames as usize),
         fps,
         codec: decoder.id().name().to_string(),
+        duration_s,
     })
 }
 
@@ -100,7 +107,7 @@ pub fn read_gray16_frame(path: &Path, index: usize) -> Result<DepthMm, VideoErro
     Ok(read_gray16_frame_range(path, index..index.saturating_add(1))?.remove(0))
 }
 
-fn open(path: &Path) -> Result<ffmpeg_next::format::context::Input, VideoError> {
+pub(super) fn open(path: &Path) -> Result<ffmpeg_next::format::context::Input, VideoError> {
     if !path.is_file() {
         let source = std::io::Error::new(std::io::ErrorKind::NotFound, "no such file");
         return Err(VideoError::Io { path: path.to_path_buf(), source });
@@ -108,7 +115,7 @@ fn open(path: &Path) -> Result<ffmpeg_next::format::context::Input, VideoError> 
     ffmpeg_next::format::input(path).map_err(|source| VideoError::Open { path: path.to_path_buf(), source })
 }
 
-fn no_stream(path: &Path) -> VideoError {
+pub(super) fn no_stream(path: &Path) -> VideoError {
     VideoError::NoVideoStream { path: path.to_path_buf() }
 }
 
@@ -167,7 +174,7 @@ where
     Ok(next)
 }
 
-fn to_rgb(
+pub(super) fn to_rgb(
     path: &Path,
     f: &frame::Video,
     scaler: &mut Option<(scaling::Context, Pixel, u32, u32)>,

@@ -1,4 +1,4 @@
-//! Encoding: RGB → H.264 MP4 (or MPEG-4 part 2), depth → FFV1 gray16le AVI. Atomic: FFmpeg writes a
+//! Encoding: RGB → H.264 or AV1 MP4 (or MPEG-4 part 2), depth → FFV1 gray16le AVI. Atomic: FFmpeg writes a
 //! hidden temp file beside the target, which is fsynced and renamed only once the trailer is written.
 
 use std::fs::{self, File};
@@ -14,18 +14,39 @@ use image::RgbImage;
 use super::{VideoError, init};
 use crate::candidate::DepthMm;
 
-/// H.264 settings for [`write_rgb_mp4_with`]. `crf` is x264's constant rate factor (0 = lossless, 17 ≈
-/// visually lossless); `preset` trades speed for size. Ignored by the MPEG-4 part 2 fallback except `crf`,
-/// which maps onto its quantiser.
+/// The codec of an RGB MP4.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum VideoCodec {
+    /// libx264 (MPEG-4 part 2 where this FFmpeg lacks it): DROID raw, HOI4D, older LeRobot ports.
+    #[default]
+    H264,
+    /// libsvtav1, yuv420p, even sizes of at least 64×64 (SVT-AV1's minimum): LeRobot's own encoder default.
+    Av1,
+}
+
+/// Encoder settings for [`write_rgb_mp4_with`]. `crf` is the constant rate factor (x264: 0 = lossless, 17 ≈
+/// visually lossless; SVT-AV1: 0–63); `preset` trades speed for size (x264 names such as `veryfast`,
+/// SVT-AV1 numbers 0–13). `gop` is the keyframe interval (`None`: the encoder's). Ignored by the MPEG-4
+/// part 2 fallback except `crf`, which maps onto its quantiser.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Mp4Options {
+    pub codec: VideoCodec,
     pub crf: u8,
     pub preset: String,
+    pub gop: Option<u32>,
 }
 
 impl Default for Mp4Options {
     fn default() -> Self {
-        Mp4Options { crf: 17, preset: "veryfast".into() }
+        Mp4Options { codec: VideoCodec::H264, crf: 17, preset: "veryfast".into(), gop: None }
+    }
+}
+
+impl Mp4Options {
+    /// What LeRobot's `encode_video_frames` uses: libsvtav1, CRF 30, a keyframe every 2 frames (cheap seeks
+    /// into shared files); preset 12 (fastest) rather than LeRobot's default, for quick fixtures.
+    pub fn lerobot_av1() -> Self {
+        Mp4Options { codec: VideoCodec::Av1, crf: 30, preset: "12".into(), gop: Some(2) }
     }
 }
 
@@ -40,9 +61,19 @@ pub fn write_rgb_mp4(path: &Path, frames: &[RgbImage], fps: f64) -> Result<(), V
 pub fn write_rgb_mp4_with(path: &Path, frames: &[RgbImage], fps: f64, opts: &Mp4Options) -> Result<(), VideoError> {
     init();
     let (w, h) = check_frames(path, frames.iter().map(|f| f.dimensions()), fps)?;
-    let x264 = encoder::find_by_name("libx264");
     let odd = w % 2 == 1 || h % 2 == 1;
-    let (codec, name, pix, (ew, eh)) = match x264 {
+    let invalid = |reason: &str| VideoError::InvalidInput { path: path.to_path_buf(), reason: reason.into() };
+    let chosen = match opts.codec {
+        VideoCodec::Av1 if odd || w < 64 || h < 64 => {
+            return Err(invalid("AV1 (libsvtav1, yuv420p) needs an even frame size of at least 64x64"));
+        }
+        VideoCodec::Av1 => {
+            Some(encoder::find_by_name("libsvtav1").ok_or_else(|| invalid("this FFmpeg has no libsvtav1 encoder"))?)
+        }
+        VideoCodec::H264 => encoder::find_by_name("libx264"),
+    };
+    let (codec, name, pix, (ew, eh)) = match chosen {
+        Some(c) if opts.codec == VideoCodec::Av1 => (c, "libsvtav1", Pixel::YUV420P, (w, h)),
         Some(c) if odd => (c, "libx264", Pixel::YUV444P, (w, h)),
         Some(c) => (c, "libx264", Pixel::YUV420P, (w, h)),
         None => {
@@ -54,13 +85,14 @@ pub fn write_rgb_mp4_with(path: &Path, frames: &[RgbImage], fps: f64, opts: &Mp4
         }
     };
     let mut dict = Dictionary::new();
-    if name == "libx264" {
+    if name != "mpeg4" {
         dict.set("crf", &opts.crf.to_string());
         dict.set("preset", &opts.preset);
     }
     let mut scaler = scaling::Context::get(Pixel::RGB24, ew, eh, pix, ew, eh, scaling::Flags::BILINEAR)
         .map_err(|source| VideoError::Encode { path: path.to_path_buf(), codec: name, source })?;
-    let spec = StreamSpec { container: "mp4", codec, codec_name: name, pix, width: ew, height: eh, fps, dict };
+    let spec =
+        StreamSpec { container: "mp4", codec, codec_name: name, pix, width: ew, height: eh, fps, gop: opts.gop, dict };
     let quant = (name == "mpeg4").then(|| (i32::from(opts.crf) / 6).clamp(2, 31));
     write_stream(path, spec, quant, frames.len(), |i, out| {
         let mut rgb = frame::Video::new(Pixel::RGB24, ew, eh);
@@ -85,6 +117,7 @@ pub fn write_gray16_avi(path: &Path, frames: &[DepthMm], fps: f64) -> Result<(),
         width: w,
         height: h,
         fps,
+        gop: None,
         dict: Dictionary::new(),
     };
     write_stream(path, spec, None, frames.len(), |i, out| {
@@ -140,6 +173,7 @@ struct StreamSpec<'d> {
     width: u32,
     height: u32,
     fps: f64,
+    gop: Option<u32>,
     dict: Dictionary<'d>,
 }
 
@@ -184,6 +218,9 @@ where
     enc.set_format(spec.pix);
     enc.set_time_base(time_base);
     enc.set_frame_rate(Some(rate));
+    if let Some(g) = spec.gop {
+        enc.set_gop(g);
+    }
     let mut flags = codec::Flags::empty();
     if let Some(q) = quant {
         // MPEG-4 part 2 has no CRF: a fixed quantiser (2 = best) through qscale, in lambda units.

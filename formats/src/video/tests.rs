@@ -183,3 +183,39 @@ fn reads_gray16_written_by_the_ffmpeg_cli_in_other_codecs() {
         .unwrap();
     assert_eq!(String::from_utf8_lossy(&probe.stdout).trim(), "ffv1,gray16le,3");
 }
+
+#[test]
+fn frames_by_time_in_av1_and_h264() {
+    let dir = tempfile::tempdir().unwrap();
+    let frames = rgb_frames(64, 64, 30);
+    for (name, opts, codec) in [
+        ("a.mp4", Mp4Options::lerobot_av1(), "av1"),
+        ("h.mp4", Mp4Options { gop: Some(8), ..Mp4Options::default() }, "h264"),
+    ] {
+        let path = dir.path().join(name);
+        write_rgb_mp4_with(&path, &frames, 15.0, &opts).unwrap();
+        let info = probe(&path).unwrap();
+        assert_eq!(info.codec, codec);
+        assert!((info.duration_s.unwrap() - 2.0).abs() < 1e-6, "{info:?}");
+        let all = read_rgb_frames(&path).unwrap();
+        // Seeking into the middle gives the same decoded pixels as decoding from the start.
+        let got = read_rgb_frames_at(&path, &[17.0 / 15.0, 17.0 / 15.0, 25.0 / 15.0], 1e-4).unwrap();
+        assert_eq!(got.len(), 3);
+        assert_eq!(got[0], all[17], "{codec}");
+        assert_eq!(got[1], all[17], "{codec}");
+        assert_eq!(got[2], all[25], "{codec}");
+        assert_eq!(read_rgb_frame_at(&path, 0.0, 1e-4).unwrap(), all[0]);
+        // The frame shown at 17/15 s is source frame 17, not a neighbour.
+        let d: Vec<f64> = (16..19).map(|i| mean_abs_diff(&got[0], &frames[i])).collect();
+        assert!(d[1] < d[0] && d[1] < d[2] && d[1] < 8.0, "{codec}: {d:?}");
+        let d: Vec<f64> = (0..2).map(|i| mean_abs_diff(&all[0], &frames[i])).collect();
+        assert!(d[0] < d[1], "{codec}: first frame {d:?}");
+        let past = read_rgb_frame_at(&path, 2.5, 1e-4).unwrap_err();
+        assert!(matches!(past, VideoError::NoFrameAt { after: None, .. }), "{past}");
+        let between = read_rgb_frame_at(&path, 0.5 / 15.0, 1e-3).unwrap_err().to_string();
+        assert!(between.contains(name) && between.contains("no frame"), "{between}");
+    }
+    let odd = RgbImage::new(33, 20);
+    let e = write_rgb_mp4_with(&dir.path().join("odd.mp4"), &[odd], 15.0, &Mp4Options::lerobot_av1()).unwrap_err();
+    assert!(e.to_string().contains("even"), "{e}");
+}
