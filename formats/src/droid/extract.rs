@@ -118,6 +118,24 @@ pub fn extract(
     Ok(Extracted { contact_step: range.start, trajectory_px, dropped_behind })
 }
 
+/// [`extract`] with the reader options' threshold and stop rule, from full 6-number poses: the one call
+/// every DROID reader (RLDS, raw, LeRobot) makes, so they agree.
+pub fn extract_with(
+    opts: &super::DroidOptions,
+    gripper: &[f64],
+    cartesian: &[[f64; 6]],
+    world_from_camera: &Isometry3<f64>,
+    k: &Intrinsics,
+) -> Result<Extracted, ExtractError> {
+    let ee: Vec<[f64; 3]> = cartesian.iter().map(|p| [p[0], p[1], p[2]]).collect();
+    extract(gripper, &ee, world_from_camera, k, opts.contact_fraction, opts.stop_when_gripper_opens)
+}
+
+/// The reader's own name for the field an [`ExtractError`] is about (each format spells the keys its way).
+pub fn extract_error_field<'a>(e: &ExtractError, gripper_key: &'a str, cartesian_key: &'a str) -> &'a str {
+    if e.field == "gripper_position" { gripper_key } else { cartesian_key }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

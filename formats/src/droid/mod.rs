@@ -81,6 +81,11 @@ pub fn load_intrinsics_json(path: &Path) -> Result<Intrinsics, FormatError> {
     Ok(k)
 }
 
+/// The first non-empty instruction, trimmed (DROID leaves any of its three instructions empty).
+pub fn first_instruction<S: AsRef<str>>(texts: &[S]) -> Option<&str> {
+    texts.iter().map(|s| s.as_ref().trim()).find(|s| !s.is_empty())
+}
+
 /// The intrinsics to use for a frame of `width × height`.
 pub(crate) fn intrinsics_for(opts: &DroidOptions, width: u32, height: u32) -> Intrinsics {
     match &opts.intrinsics {

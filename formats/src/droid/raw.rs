@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use raap_schemas::Intrinsics;
 use serde_json::Value as Json;
 
-use super::extract::{contact_range, extract};
+use super::extract::{contact_range, extract_error_field, extract_with};
 use super::keys::{h5, metadata as mk};
 use super::pose::{isometry_from_pose6, row_major_4x4};
 use super::{DroidOptions, ExteriorCamera, load_intrinsics_json, scale_intrinsics, zed2_fallback_intrinsics};
@@ -174,18 +174,8 @@ pub fn read_episode_candidate(dir: &Path, episode_id: &str, opts: &DroidOptions)
         Some(k) => scale_intrinsics(&k, w, h),
         None => zed2_fallback_intrinsics(w, h),
     };
-    let ee: Vec<[f64; 3]> = ep.cartesian_position.iter().map(|p| [p[0], p[1], p[2]]).collect();
-    let found = extract(
-        &ep.gripper_position,
-        &ee,
-        &world_from_camera,
-        &intrinsics,
-        opts.contact_fraction,
-        opts.stop_when_gripper_opens,
-    )
-    .map_err(|e| {
-        fail(if e.field == "gripper_position" { h5::GRIPPER_POSITION } else { h5::CARTESIAN_POSITION }, e.reason)
-    })?;
+    let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
+        .map_err(|e| fail(extract_error_field(&e, h5::GRIPPER_POSITION, h5::CARTESIAN_POSITION), e.reason))?;
     Ok(Candidate {
         source: raap_schemas::Source::DroidRaw,
         episode_id: episode_id.to_string(),

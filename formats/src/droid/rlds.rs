@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use image::RgbImage;
 
-use super::extract::extract;
+use super::extract::{extract_error_field, extract_with};
 use super::keys::rlds as k;
 use super::pose::{isometry_from_pose6, row_major_4x4};
 use super::{DroidOptions, ExteriorCamera, intrinsics_for};
@@ -37,7 +37,7 @@ pub struct RldsEpisode {
 impl RldsEpisode {
     /// The first non-empty instruction.
     pub fn instruction(&self) -> Option<&str> {
-        self.language_instructions.iter().map(|s| s.trim()).find(|s| !s.is_empty())
+        super::first_instruction(&self.language_instructions)
     }
 }
 
@@ -140,22 +140,11 @@ pub fn candidate_from_episode(
     }
     let world_from_camera = isometry_from_pose6(extrinsics, opts.rotation);
     // Only the contact frame is decoded; its size (all steps share it) sets the intrinsics' scale.
-    let ee: Vec<[f64; 3]> = ep.cartesian_position.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let image_field = image_key(opts.camera);
     let first = decode_jpeg(&ep.images_jpeg[0]).map_err(|e| fail(image_field, format!("step 0: {e}")))?;
     let intrinsics = intrinsics_for(opts, first.width(), first.height());
-    let found = extract(
-        &ep.gripper_position,
-        &ee,
-        &world_from_camera,
-        &intrinsics,
-        opts.contact_fraction,
-        opts.stop_when_gripper_opens,
-    )
-    .map_err(|e| {
-        let field = if e.field == "gripper_position" { k::GRIPPER_POSITION } else { k::CARTESIAN_POSITION };
-        fail(field, e.reason)
-    })?;
+    let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
+        .map_err(|e| fail(extract_error_field(&e, k::GRIPPER_POSITION, k::CARTESIAN_POSITION), e.reason))?;
     let frame = match found.contact_step {
         0 => first,
         step => decode_jpeg(&ep.images_jpeg[step]).map_err(|e| fail(image_field, format!("step {step}: {e}")))?,
