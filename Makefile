@@ -4,6 +4,8 @@ CARGO ?= cargo
 export RAAP_HOME ?= $(CURDIR)/.raap
 # The set-up's export venv has numpy: tests that check our .npy/.pkl writers against real numpy use it.
 export RAAP_NUMPY_PYTHON ?= $(RAAP_HOME)/cache/venv-onnx/bin/python
+# The set-up's fixture venv has pyarrow: the LeRobot tests write their Parquet fixtures with it.
+export RAAP_PYARROW_PYTHON ?= $(RAAP_HOME)/cache/venv-fixtures/bin/python
 
 .PHONY: setup demo test build lint bench clean-home
 
