@@ -7,6 +7,7 @@ pub mod droid;
 mod error;
 pub mod example;
 pub mod hoi4d;
+pub mod lerobot;
 pub mod npy;
 pub mod pickle;
 pub mod ram_pkl;
