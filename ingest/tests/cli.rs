@@ -324,3 +324,52 @@ fn droid_rlds_end_to_end() {
     assert_eq!(MemoryDir::open(&mem).unwrap().entries().unwrap().len(), 3);
     assert_eq!(std::fs::read_to_string(mem.join("rejects.jsonl")).unwrap().lines().count(), 1);
 }
+
+#[test]
+fn lerobot_end_to_end_and_incremental_by_episode() {
+    use raap_formats::lerobot::fixture::{FixtureLayout, pyarrow_python, write_fixture};
+    use raap_ingest::synth::droid_episode;
+    let dir = tempfile::tempdir().unwrap();
+    let root = dir.path().join("droid_lerobot");
+    let truth: Vec<_> = (0..4).map(|i| droid_episode(i, 18)).collect();
+    let episodes: Vec<_> = truth.iter().map(|t| t.episode.clone()).collect();
+    // Episode 3's span runs past its video: rejected, the rest go in.
+    let ext1 = raap_formats::lerobot::keys::images::EXTERIOR_1_LEFT;
+    let layout = FixtureLayout {
+        overrides: vec![(3, raap_formats::lerobot::keys::episodes::video(ext1, "to_timestamp"), 60.0.into())],
+        ..FixtureLayout::default()
+    };
+    write_fixture(&root, &episodes, &layout, &pyarrow_python().unwrap_or_else(|e| panic!("{e}"))).unwrap();
+    let mem = dir.path().join("memory");
+    let args = ["lerobot", root.to_str().unwrap(), "--out", mem.to_str().unwrap(), "--segmenter", "saliency", "--json"];
+
+    // First the episodes 0 and 1, then everything: only the new ones are processed.
+    let o = run(&[&args[..], &["--episodes", "0..2"]].concat());
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let s = json(&o);
+    assert_eq!((s["episodes_read"].as_u64(), s["entries_written"].as_u64()), (Some(2), Some(2)), "{s:#}");
+    let o = run(&args);
+    assert_eq!(code(&o), 0, "{}", stderr(&o));
+    let s = json(&o);
+    assert_eq!(
+        (s["entries_written"].as_u64(), s["skipped_duplicates"].as_u64(), s["rejected"].as_u64()),
+        (Some(1), Some(2), Some(1)),
+        "{s:#}"
+    );
+    let entries = MemoryDir::open(&mem).unwrap().entries().unwrap();
+    assert_eq!(entries.len(), 3);
+    for (i, t) in truth.iter().take(3).enumerate() {
+        let e = entries.iter().find(|e| e.episode_id == format!("episode_{i:06}")).unwrap();
+        assert_eq!(e.source, raap_schemas::Source::DroidLerobot);
+        assert_eq!(e.frame_index as usize, t.contact_step);
+        let [x, y] = e.contact_frame_px.map(f64::from);
+        assert!((x - t.contact_px[0]).hypot(y - t.contact_px[1]) < 2.0, "{x}, {y} vs {:?}", t.contact_px);
+        assert!(angle_err(e.direction, t.direction) < 2.0, "{:?} vs {:?}", e.direction, t.direction);
+        assert_eq!(e.task, t.episode.language_instruction);
+    }
+    let rejects = std::fs::read_to_string(mem.join("rejects.jsonl")).unwrap();
+    assert!(rejects.contains("to_timestamp") && rejects.contains("file-001.mp4"), "{rejects}");
+
+    let o = run(&[&args[..], &["--episodes", "3..1"]].concat());
+    assert_eq!(code(&o), 2, "{}", stderr(&o));
+}

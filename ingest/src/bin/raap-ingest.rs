@@ -55,6 +55,21 @@ enum Cmd {
         #[command(flatten)]
         common: Common,
     },
+    /// DROID's LeRobot v3 port: a dataset folder (meta/info.json, meta/episodes/, data/, videos/ in AV1 or
+    /// H.264), read by episode index.
+    #[command(after_help = EXIT_HELP)]
+    Lerobot {
+        /// The dataset folder (the one holding meta/info.json).
+        input: PathBuf,
+        #[command(flatten)]
+        droid: DroidArgs,
+        /// Only these episode indices: comma-separated `N` or half-open `A..B` ranges (e.g. `0..500,812`)
+        /// [default: every episode]. Episodes already in the memory are skipped either way.
+        #[arg(long, value_parser = parse_episode_ranges)]
+        episodes: Option<EpisodeRanges>,
+        #[command(flatten)]
+        common: Common,
+    },
     /// HOI4D sequence folders (`ZY…/H*/C*/N*/S*/s*/T*/`), one sequence or a tree of them; masks from 2Dseg.
     #[command(after_help = EXIT_HELP)]
     Hoi4d {
@@ -75,6 +90,24 @@ enum Cmd {
     },
     /// Time the pipeline on a generated DROID RLDS fixture (release build advised).
     Bench(raap_ingest_bench::BenchArgs),
+}
+
+/// `--episodes`: half-open ranges of episode indices.
+#[derive(Clone, Debug)]
+struct EpisodeRanges(Vec<std::ops::Range<u64>>);
+
+fn parse_episode_ranges(s: &str) -> Result<EpisodeRanges, String> {
+    let num = |t: &str| t.trim().parse::<u64>().map_err(|_| format!("`{t}` is not an episode index"));
+    s.split(',')
+        .map(|part| match part.split_once("..") {
+            Some((a, b)) => {
+                let (a, b) = (num(a)?, num(b)?);
+                if a < b { Ok(a..b) } else { Err(format!("`{part}` is an empty range")) }
+            }
+            None => num(part).map(|n| n..n + 1),
+        })
+        .collect::<Result<_, _>>()
+        .map(EpisodeRanges)
 }
 
 #[derive(Args, Clone)]
@@ -249,6 +282,15 @@ fn main() -> ExitCode {
                     .with_context(|| format!("opening DROID raw folder {}", input.display()))?;
                 run_source("droid-raw", &input, &common, cli.out, candidates)
             }
+            Cmd::Lerobot { input, droid, episodes, common } => {
+                common.check()?;
+                let opts = droid.options()?;
+                let dataset = raap_formats::lerobot::LerobotDataset::open(&input)
+                    .with_context(|| format!("opening LeRobot dataset {}", input.display()))?;
+                let selection = episodes.map(|r| dataset.indices_in(&r.0));
+                let candidates = dataset.into_candidates(selection, &opts);
+                run_source("lerobot", &input, &common, cli.out, candidates)
+            }
             Cmd::Hoi4d { input, hoi4d, common } => {
                 common.check()?;
                 let candidates = raap_formats::hoi4d::read_candidates(&input, &hoi4d.options())
@@ -305,5 +347,17 @@ mod raap_ingest_bench {
         };
         let report = raap_ingest::bench::run(&cfg)?;
         emit(out, &report, BenchReport::render)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_episode_ranges;
+
+    #[test]
+    fn episode_ranges() {
+        assert_eq!(parse_episode_ranges("0..3,7").unwrap().0, [0..3, 7..8]);
+        assert!(parse_episode_ranges("5..5").unwrap_err().contains("empty"));
+        assert!(parse_episode_ranges("a..3").unwrap_err().contains("`a`"));
     }
 }
