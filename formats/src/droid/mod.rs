@@ -86,6 +86,38 @@ pub fn first_instruction<S: AsRef<str>>(texts: &[S]) -> Option<&str> {
     texts.iter().map(|s| s.as_ref().trim()).find(|s| !s.is_empty())
 }
 
+/// What a DROID reader knows once contact and path are found: the candidate, the same for every release.
+pub(crate) struct Found<'a> {
+    pub source: raap_schemas::Source,
+    pub episode_id: String,
+    pub episode_path: &'a str,
+    pub task: String,
+    pub frame: image::RgbImage,
+    pub intrinsics: Intrinsics,
+    pub world_from_camera: &'a nalgebra::Isometry3<f64>,
+    pub extracted: extract::Extracted,
+}
+
+impl Found<'_> {
+    pub(crate) fn candidate(self) -> crate::Candidate {
+        crate::Candidate {
+            source: self.source,
+            episode_id: self.episode_id,
+            episode_path: self.episode_path.to_string(),
+            task: self.task,
+            object_category: None,
+            frame_index: self.extracted.contact_step as u32,
+            frame: self.frame,
+            depth_mm: None,
+            intrinsics: Some(self.intrinsics),
+            world_from_camera: Some(pose::row_major_4x4(self.world_from_camera)),
+            trajectory_px: self.extracted.trajectory_px,
+            mask: None,
+            crop_hint: None,
+        }
+    }
+}
+
 /// The intrinsics to use for a frame of `width × height`.
 pub(crate) fn intrinsics_for(opts: &DroidOptions, width: u32, height: u32) -> Intrinsics {
     match &opts.intrinsics {

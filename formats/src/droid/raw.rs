@@ -15,7 +15,7 @@ use serde_json::Value as Json;
 
 use super::extract::{contact_range, extract_error_field, extract_with};
 use super::keys::{h5, metadata as mk};
-use super::pose::{isometry_from_pose6, row_major_4x4};
+use super::pose::isometry_from_pose6;
 use super::{DroidOptions, ExteriorCamera, load_intrinsics_json, scale_intrinsics, zed2_fallback_intrinsics};
 use crate::{Candidate, EpisodeError, FormatError};
 
@@ -176,21 +176,17 @@ pub fn read_episode_candidate(dir: &Path, episode_id: &str, opts: &DroidOptions)
     };
     let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
         .map_err(|e| fail(extract_error_field(&e, h5::GRIPPER_POSITION, h5::CARTESIAN_POSITION), e.reason))?;
-    Ok(Candidate {
+    Ok(super::Found {
         source: raap_schemas::Source::DroidRaw,
         episode_id: episode_id.to_string(),
-        episode_path: at.clone(),
+        episode_path: &at,
         task: ep.task,
-        object_category: None,
-        frame_index: found.contact_step as u32,
         frame,
-        depth_mm: None,
-        intrinsics: Some(intrinsics),
-        world_from_camera: Some(row_major_4x4(&world_from_camera)),
-        trajectory_px: found.trajectory_px,
-        mask: None,
-        crop_hint: None,
-    })
+        intrinsics,
+        world_from_camera: &world_from_camera,
+        extracted: found,
+    }
+    .candidate())
 }
 
 fn is_episode_dir(dir: &Path) -> bool {

@@ -10,7 +10,7 @@ use image::RgbImage;
 
 use super::extract::{extract_error_field, extract_with};
 use super::keys::rlds as k;
-use super::pose::{isometry_from_pose6, row_major_4x4};
+use super::pose::isometry_from_pose6;
 use super::{DroidOptions, ExteriorCamera, intrinsics_for};
 use crate::example::{Example, FeatureError};
 use crate::tfrecord::TfRecordReader;
@@ -155,21 +155,17 @@ pub fn candidate_from_episode(
             format!("contact frame is {:?}, step 0 is {:?}", frame.dimensions(), (intrinsics.width, intrinsics.height)),
         ));
     }
-    Ok(Candidate {
+    Ok(super::Found {
         source: raap_schemas::Source::DroidRlds,
         episode_id: ep.file_path.clone(),
-        episode_path: episode_path.to_string(),
+        episode_path,
         task: task.to_string(),
-        object_category: None,
-        frame_index: found.contact_step as u32,
         frame,
-        depth_mm: None,
-        intrinsics: Some(intrinsics),
-        world_from_camera: Some(row_major_4x4(&world_from_camera)),
-        trajectory_px: found.trajectory_px,
-        mask: None,
-        crop_hint: None,
-    })
+        intrinsics,
+        world_from_camera: &world_from_camera,
+        extracted: found,
+    }
+    .candidate())
 }
 
 /// `true` for TFDS shard names `<anything>.tfrecord-NNNNN-of-NNNNN`.

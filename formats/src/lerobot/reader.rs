@@ -11,7 +11,7 @@ use super::info::Info;
 use super::keys::{INFO_JSON, episodes as ek, frames as fk, images};
 use super::table::Table;
 use crate::droid::extract::{contact_range, extract_error_field};
-use crate::droid::pose::{isometry_from_pose6, row_major_4x4};
+use crate::droid::pose::isometry_from_pose6;
 use crate::droid::{DroidOptions, ExteriorCamera, first_instruction, intrinsics_for};
 use crate::{Candidate, EpisodeError, FormatError};
 
@@ -86,7 +86,6 @@ pub struct ReadTimings {
 
 /// One data file's frames, kept while consecutive episodes come from it.
 struct DataFile {
-    path: PathBuf,
     table: Table,
     episode_index: Vec<i64>,
 }
@@ -96,7 +95,7 @@ pub struct LerobotCandidates {
     dataset: LerobotDataset,
     opts: DroidOptions,
     selection: std::vec::IntoIter<u64>,
-    cache: Option<Result<DataFile, EpisodeError>>,
+    cache: Option<(PathBuf, Result<DataFile, EpisodeError>)>,
     timings: ReadTimings,
 }
 
@@ -147,7 +146,9 @@ impl LerobotCandidates {
 
     fn read(&mut self, index: u64) -> Result<Candidate, EpisodeError> {
         let ds = &self.dataset;
-        let Some(row) = ds.episodes.iter().find(|e| e.episode_index == index).cloned() else {
+        // Sorted by index (open sorts them): a binary search, as DROID has ~92k episodes.
+        let found = ds.episodes.binary_search_by_key(&index, |e| e.episode_index).ok();
+        let Some(row) = found.map(|i| ds.episodes[i].clone()) else {
             let at = ds.root.join(super::keys::EPISODES_DIR).display().to_string();
             return Err(EpisodeError::new(at, ek::EPISODE_INDEX, format!("no episode {index} in the episode tables")));
         };
@@ -197,33 +198,28 @@ impl LerobotCandidates {
             &intrinsics,
         )
         .map_err(|e| fail(extract_error_field(&e, fk::GRIPPER_POSITION, fk::CARTESIAN_POSITION), e.reason))?;
-        Ok(Candidate {
+        Ok(crate::droid::Found {
             source: raap_schemas::Source::DroidLerobot,
             episode_id: episode_id(index),
-            episode_path: at.clone(),
+            episode_path: &at,
             task: task.trim().to_string(),
-            object_category: None,
-            frame_index: found.contact_step as u32,
             frame,
-            depth_mm: None,
-            intrinsics: Some(intrinsics),
-            world_from_camera: Some(row_major_4x4(&world_from_camera)),
-            trajectory_px: found.trajectory_px,
-            mask: None,
-            crop_hint: None,
-        })
+            intrinsics,
+            world_from_camera: &world_from_camera,
+            extracted: found,
+        }
+        .candidate())
     }
 
     /// The episode's rows of its data file (read once for consecutive episodes of the same file).
     fn frames(&mut self, row: &EpisodeRow) -> Result<(Frames, PathBuf), EpisodeError> {
         let ds = &self.dataset;
         let path = ds.info.data_file(&ds.root, row.data_chunk_index, row.data_file_index);
-        if !matches!(&self.cache, Some(Ok(f)) if f.path == path)
-            && !matches!(&self.cache, Some(Err(e)) if e.path == path.display().to_string())
-        {
-            self.cache = Some(load_data_file(&path, &ds.info));
+        // A missing or broken file is remembered too: its other episodes fail at once with the same error.
+        if self.cache.as_ref().is_none_or(|(p, _)| *p != path) {
+            self.cache = Some((path.clone(), load_data_file(&path, &ds.info)));
         }
-        let file = match self.cache.as_ref().expect("set above") {
+        let file = match &self.cache.as_ref().expect("set above").1 {
             Ok(f) => f,
             Err(e) => return Err(e.clone()),
         };
@@ -350,7 +346,7 @@ fn load_data_file(path: &Path, info: &Info) -> Result<DataFile, EpisodeError> {
     let table = Table::read(path, &columns).map_err(|e| EpisodeError::new(&at, "parquet", e))?;
     let episode_index =
         table.i64s(fk::EPISODE_INDEX, 0..table.rows()).map_err(|e| EpisodeError::new(&at, fk::EPISODE_INDEX, e))?;
-    Ok(DataFile { path: path.to_path_buf(), table, episode_index })
+    Ok(DataFile { table, episode_index })
 }
 
 /// The contiguous rows of `episode` (LeRobot writes an episode's frames together).
