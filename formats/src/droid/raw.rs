@@ -13,9 +13,9 @@ use std::path::{Path, PathBuf};
 use raap_schemas::Intrinsics;
 use serde_json::Value as Json;
 
-use super::extract::{contact_range, extract};
+use super::extract::{contact_range, extract_error_field, extract_with};
 use super::keys::{h5, metadata as mk};
-use super::pose::{isometry_from_pose6, row_major_4x4};
+use super::pose::isometry_from_pose6;
 use super::{DroidOptions, ExteriorCamera, load_intrinsics_json, scale_intrinsics, zed2_fallback_intrinsics};
 use crate::{Candidate, EpisodeError, FormatError};
 
@@ -174,33 +174,19 @@ pub fn read_episode_candidate(dir: &Path, episode_id: &str, opts: &DroidOptions)
         Some(k) => scale_intrinsics(&k, w, h),
         None => zed2_fallback_intrinsics(w, h),
     };
-    let ee: Vec<[f64; 3]> = ep.cartesian_position.iter().map(|p| [p[0], p[1], p[2]]).collect();
-    let found = extract(
-        &ep.gripper_position,
-        &ee,
-        &world_from_camera,
-        &intrinsics,
-        opts.contact_fraction,
-        opts.stop_when_gripper_opens,
-    )
-    .map_err(|e| {
-        fail(if e.field == "gripper_position" { h5::GRIPPER_POSITION } else { h5::CARTESIAN_POSITION }, e.reason)
-    })?;
-    Ok(Candidate {
+    let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
+        .map_err(|e| fail(extract_error_field(&e, h5::GRIPPER_POSITION, h5::CARTESIAN_POSITION), e.reason))?;
+    Ok(super::Found {
         source: raap_schemas::Source::DroidRaw,
         episode_id: episode_id.to_string(),
-        episode_path: at.clone(),
+        episode_path: &at,
         task: ep.task,
-        object_category: None,
-        frame_index: found.contact_step as u32,
         frame,
-        depth_mm: None,
-        intrinsics: Some(intrinsics),
-        world_from_camera: Some(row_major_4x4(&world_from_camera)),
-        trajectory_px: found.trajectory_px,
-        mask: None,
-        crop_hint: None,
-    })
+        intrinsics,
+        world_from_camera: &world_from_camera,
+        extracted: found,
+    }
+    .candidate())
 }
 
 fn is_episode_dir(dir: &Path) -> bool {

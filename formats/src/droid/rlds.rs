@@ -8,9 +8,9 @@ use std::path::{Path, PathBuf};
 
 use image::RgbImage;
 
-use super::extract::extract;
+use super::extract::{extract_error_field, extract_with};
 use super::keys::rlds as k;
-use super::pose::{isometry_from_pose6, row_major_4x4};
+use super::pose::isometry_from_pose6;
 use super::{DroidOptions, ExteriorCamera, intrinsics_for};
 use crate::example::{Example, FeatureError};
 use crate::tfrecord::TfRecordReader;
@@ -37,7 +37,7 @@ pub struct RldsEpisode {
 impl RldsEpisode {
     /// The first non-empty instruction.
     pub fn instruction(&self) -> Option<&str> {
-        self.language_instructions.iter().map(|s| s.trim()).find(|s| !s.is_empty())
+        super::first_instruction(&self.language_instructions)
     }
 }
 
@@ -140,22 +140,11 @@ pub fn candidate_from_episode(
     }
     let world_from_camera = isometry_from_pose6(extrinsics, opts.rotation);
     // Only the contact frame is decoded; its size (all steps share it) sets the intrinsics' scale.
-    let ee: Vec<[f64; 3]> = ep.cartesian_position.iter().map(|p| [p[0], p[1], p[2]]).collect();
     let image_field = image_key(opts.camera);
     let first = decode_jpeg(&ep.images_jpeg[0]).map_err(|e| fail(image_field, format!("step 0: {e}")))?;
     let intrinsics = intrinsics_for(opts, first.width(), first.height());
-    let found = extract(
-        &ep.gripper_position,
-        &ee,
-        &world_from_camera,
-        &intrinsics,
-        opts.contact_fraction,
-        opts.stop_when_gripper_opens,
-    )
-    .map_err(|e| {
-        let field = if e.field == "gripper_position" { k::GRIPPER_POSITION } else { k::CARTESIAN_POSITION };
-        fail(field, e.reason)
-    })?;
+    let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
+        .map_err(|e| fail(extract_error_field(&e, k::GRIPPER_POSITION, k::CARTESIAN_POSITION), e.reason))?;
     let frame = match found.contact_step {
         0 => first,
         step => decode_jpeg(&ep.images_jpeg[step]).map_err(|e| fail(image_field, format!("step {step}: {e}")))?,
@@ -166,21 +155,17 @@ pub fn candidate_from_episode(
             format!("contact frame is {:?}, step 0 is {:?}", frame.dimensions(), (intrinsics.width, intrinsics.height)),
         ));
     }
-    Ok(Candidate {
+    Ok(super::Found {
         source: raap_schemas::Source::DroidRlds,
         episode_id: ep.file_path.clone(),
-        episode_path: episode_path.to_string(),
+        episode_path,
         task: task.to_string(),
-        object_category: None,
-        frame_index: found.contact_step as u32,
         frame,
-        depth_mm: None,
-        intrinsics: Some(intrinsics),
-        world_from_camera: Some(row_major_4x4(&world_from_camera)),
-        trajectory_px: found.trajectory_px,
-        mask: None,
-        crop_hint: None,
-    })
+        intrinsics,
+        world_from_camera: &world_from_camera,
+        extracted: found,
+    }
+    .candidate())
 }
 
 /// `true` for TFDS shard names `<anything>.tfrecord-NNNNN-of-NNNNN`.
