@@ -22,7 +22,7 @@ fn main() {
         ("noise, small object, bottom right", &noise, [1150, 640, 1200, 700]),
         ("smooth, drawer-sized object", &smooth, [300, 250, 700, 500]),
         ("smooth, small object, bottom right", &smooth, [1150, 640, 1200, 700]),
-        ("flat grey (worst case: every offset ties)", &flat, [610, 300, 790, 460]),
+        ("flat grey (every offset is exact: no offset can be told)", &flat, [610, 300, 790, 460]),
     ];
     println!("| frame and object | crop (px) | median ms | max ms | offset found |");
     println!("|---|---|---|---|---|");
@@ -39,7 +39,13 @@ fn main() {
             ms.push(t.elapsed().as_secs_f64() * 1e3);
         }
         ms.sort_by(f64::total_cmp);
-        let ok = if found == (crop[0], crop[1]) { "right" } else { "WRONG" };
+        let ok = if std::ptr::eq(frame, &flat) {
+            "one of the equal ones"
+        } else if found == (crop[0], crop[1]) {
+            "right"
+        } else {
+            "WRONG"
+        };
         let (w, h) = entry.masked_img.dimensions();
         println!("| {name} | {w}×{h} | {:.1} | {:.1} | {ok} |", ms[ms.len() / 2], ms[ms.len() - 1]);
     }

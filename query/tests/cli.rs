@@ -35,25 +35,16 @@ fn fixture() -> Fixture {
     }
 }
 
+/// The one-shot query of these tests: the fixture's photo, "pick up the cup", K = 2, a box around the mug.
+fn cup_query(f: &Fixture) -> Vec<&str> {
+    vec!["--memory", &f.memory, "--image", &f.query, "--task", "pick up the cup", "-k", "2", "--box", "20,20,220,170"]
+}
+
 #[test]
 fn answers_with_references_timings_and_a_picture() {
     let f = fixture();
     let viz = f.root.join("viz.png");
-    let out = raap_query(&[
-        "--memory",
-        &f.memory,
-        "--image",
-        &f.query,
-        "--task",
-        "pick up the cup",
-        "-k",
-        "2",
-        "--box",
-        "20,20,220,170",
-        "--json",
-        "--viz",
-        viz.to_str().unwrap(),
-    ]);
+    let out = raap_query(&[cup_query(&f), vec!["--json", "--viz", viz.to_str().unwrap()]].concat());
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     let a: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let (x, y) = (a["contact_px"][0].as_f64().unwrap(), a["contact_px"][1].as_f64().unwrap());
@@ -233,24 +224,15 @@ fn lifts_the_answer_to_3d() {
     let (fx, cx, cy) = (300.0, f64::from(w) / 2.0, f64::from(h) / 2.0);
     let viz = f.root.join("viz3d.png");
     let args = |json: bool| {
-        let mut a = vec![
-            "--memory",
-            &f.memory,
-            "--image",
-            &f.query,
-            "--task",
-            "pick up the cup",
-            "-k",
-            "2",
-            "--box",
-            "20,20,220,170",
+        let mut a = cup_query(&f);
+        a.extend([
             "--depth",
             depth.to_str().unwrap(),
             "--intrinsics",
             k.to_str().unwrap(),
             "--world-from-camera",
             t.to_str().unwrap(),
-        ];
+        ]);
         if json {
             a.extend(["--json", "--viz", viz.to_str().unwrap()]);
         }

@@ -31,6 +31,16 @@ pub fn find_crop_offset(img: &RgbImage, masked_img: &RgbImage) -> Result<(u32, u
     // Offsets whose difference passes the acceptance limit can never be the answer: stop scoring them
     // there, so a wrong offset costs a few samples instead of all of them (a 1280×720 frame has ~10⁶).
     let limit = (MAX_MEAN_ABS_DIFF * (samples.len() * 3) as f64) as u64;
+    let (bx0, by0) = object.iter().fold((u32::MAX, u32::MAX), |(a, b), &(x, y, _)| (a.min(x), b.min(y)));
+    let (bx1, by1) = object.iter().fold((0, 0), |(a, b), &(x, y, _)| (a.max(x + 1), b.max(y + 1)));
+    let margin_ok = |&(ox, oy): &(u32, u32)| {
+        let axis = |o: u32, b0: u32, b1: u32, size: u32, full: u32| {
+            let expect0 = (o + b0).saturating_sub(CROP_MARGIN_PX);
+            let expect1 = (o + b1 + CROP_MARGIN_PX).min(full);
+            expect0 == o && expect1 == o + size
+        };
+        axis(ox, bx0, bx1, w, fw) && axis(oy, by0, by1, h, fh)
+    };
     let (mut best, mut ties) = (limit, Vec::new());
     for oy in 0..=fh - h {
         for ox in 0..=fw - w {
@@ -47,6 +57,11 @@ pub fn find_crop_offset(img: &RgbImage, masked_img: &RgbImage) -> Result<(u32, u
             } else if sad == best {
                 ties.push((ox, oy));
             }
+            // An exact match that the margin rule accepts is what the tie-break below would return: no later
+            // offset can beat it (a flat frame, where every offset is exact, ends at once).
+            if sad == 0 && margin_ok(&(ox, oy)) {
+                return Ok((ox, oy));
+            }
         }
     }
     if ties.is_empty() {
@@ -54,16 +69,6 @@ pub fn find_crop_offset(img: &RgbImage, masked_img: &RgbImage) -> Result<(u32, u
             "masked_img does not occur in img (no offset within a mean abs difference of {MAX_MEAN_ABS_DIFF})"
         ));
     }
-    let (bx0, by0) = object.iter().fold((u32::MAX, u32::MAX), |(a, b), &(x, y, _)| (a.min(x), b.min(y)));
-    let (bx1, by1) = object.iter().fold((0, 0), |(a, b), &(x, y, _)| (a.max(x + 1), b.max(y + 1)));
-    let margin_ok = |&(ox, oy): &(u32, u32)| {
-        let axis = |o: u32, b0: u32, b1: u32, size: u32, full: u32| {
-            let expect0 = (o + b0).saturating_sub(CROP_MARGIN_PX);
-            let expect1 = (o + b1 + CROP_MARGIN_PX).min(full);
-            expect0 == o && expect1 == o + size
-        };
-        axis(ox, bx0, bx1, w, fw) && axis(oy, by0, by1, h, fh)
-    };
     Ok(ties.iter().find(|t| margin_ok(t)).copied().unwrap_or(ties[0]))
 }
 
