@@ -2,6 +2,7 @@
 
 mod common;
 
+use std::path::Path;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
@@ -75,41 +76,14 @@ fn serve_answers_like_the_one_shot_command() {
     while !socket.exists() && t.elapsed() < Duration::from_secs(120) {
         std::thread::sleep(Duration::from_millis(100));
     }
-    let ask = |_: ()| {
-        raap_query(&[
-            "ask",
-            "--socket",
-            socket.to_str().unwrap(),
-            "--image",
-            &f.query,
-            "--task",
-            "pick up the mug",
-            "--box",
-            "20,20,220,170",
-            "--json",
-        ])
+    let ask = |extra: &[&str]| {
+        let base = ["ask", "--socket", socket.to_str().unwrap(), "--image", &f.query, "--task", "pick up the mug"];
+        raap_query(&[&base[..], &["--box", "20,20,220,170", "--json"], extra].concat())
     };
-    let first = ask(());
-    let second = ask(());
+    let first = ask(&[]);
+    let second = ask(&[]);
     let (depth, k, t) = wall_files(&f);
-    let lifted = raap_query(&[
-        "ask",
-        "--socket",
-        socket.to_str().unwrap(),
-        "--image",
-        &f.query,
-        "--task",
-        "pick up the mug",
-        "--box",
-        "20,20,220,170",
-        "--depth",
-        depth.to_str().unwrap(),
-        "--intrinsics",
-        k.to_str().unwrap(),
-        "--world-from-camera",
-        t.to_str().unwrap(),
-        "--json",
-    ]);
+    let lifted = ask(&depth_flags(&depth, &k, &t));
     server.kill().unwrap();
     let _ = server.wait();
     assert_eq!(first.status.code(), Some(0), "{}", stderr(&first));
@@ -213,6 +187,12 @@ fn wall_files(f: &Fixture) -> (std::path::PathBuf, std::path::PathBuf, std::path
     (depth, k, t)
 }
 
+/// `--depth D --intrinsics K --world-from-camera T`.
+fn depth_flags<'a>(depth: &'a Path, k: &'a Path, t: &'a Path) -> Vec<&'a str> {
+    let s = |p: &'a Path| p.to_str().unwrap();
+    vec!["--depth", s(depth), "--intrinsics", s(k), "--world-from-camera", s(t)]
+}
+
 /// With `--depth --intrinsics --world-from-camera` the answer also holds the contact in metres (camera and
 /// world frames) and the unit 3D direction, in text, `--json` and `serve`; the picture shows the lifted
 /// direction. The scene: the photo on a wall 0.8 m in front of the camera.
@@ -225,14 +205,7 @@ fn lifts_the_answer_to_3d() {
     let viz = f.root.join("viz3d.png");
     let args = |json: bool| {
         let mut a = cup_query(&f);
-        a.extend([
-            "--depth",
-            depth.to_str().unwrap(),
-            "--intrinsics",
-            k.to_str().unwrap(),
-            "--world-from-camera",
-            t.to_str().unwrap(),
-        ]);
+        a.extend(depth_flags(&depth, &k, &t));
         if json {
             a.extend(["--json", "--viz", viz.to_str().unwrap()]);
         }
