@@ -6,6 +6,8 @@ export RAAP_HOME ?= $(CURDIR)/.raap
 export RAAP_NUMPY_PYTHON ?= $(RAAP_HOME)/cache/venv-onnx/bin/python
 # The set-up's fixture venv has pyarrow: the LeRobot tests write their Parquet fixtures with it.
 export RAAP_PYARROW_PYTHON ?= $(RAAP_HOME)/cache/venv-fixtures/bin/python
+# The analysts' venv (pylance, lancedb, duckdb, moto): the Lance dataset tests open what raap publishes with it.
+export RAAP_ANALYST_PYTHON ?= $(RAAP_HOME)/cache/venv-analysts/bin/python
 
 .PHONY: setup demo test build lint bench clean-home
 

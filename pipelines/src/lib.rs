@@ -1,0 +1,17 @@
+//! Pipelines: the affordance memory as a Lance dataset that analysts open from Python.
+//!
+//! This is the only crate that links `lance` (and with it datafusion and the object stores), so the rest of
+//! the workspace builds and tests without it.
+//! - [`dataset`]: publish a memory (append what the dataset lacks, by `entry_id`; one version per publish with
+//!   the run in its transaction properties), the task table beside it, scalar and vector indices, versions.
+//! - [`location`]: local paths and object-store URIs (`s3://…`) with their storage options.
+
+pub mod crash;
+pub mod dataset;
+mod error;
+pub mod location;
+pub mod props;
+pub mod rt;
+
+pub use error::{PipelineError, Result};
+pub use location::DatasetLocation;
