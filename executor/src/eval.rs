@@ -91,16 +91,9 @@ mod tests {
             grasps_tried: 0,
             outcome: Outcome {
                 success,
-                reason: if success { "success" } else { "grasp_missed" }.into(),
-                object_motion: 0.0,
-                threshold: 0.1,
-                unit: "m",
                 grasped: success,
-                pinch_error_m: 0.0,
                 held_at_end: success,
-                progress_m: 0.0,
-                motion_s: 0.0,
-                ik_failures: 0,
+                ..Outcome::not_run(if success { "success" } else { "grasp_missed" }, 0.1, "m")
             },
         }
     }

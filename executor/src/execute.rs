@@ -1,17 +1,19 @@
 //! Executing a grasp and a 3D direction in MuJoCo: plan (IK, collision queries), then approach, close,
 //! move along the direction, hold, release — the arm under position control throughout.
 //!
-//! The benchmark's robot–object contacts are off (`raap_sim::objects::mjcf::OBJECT_CONTACT`), so a grasp is
-//! decided geometrically and then held by a soft coupling:
-//! - **grasped** when, with the fingers closed, rays cast from both fingers' open positions towards the pinch
-//!   point hit the target part (the part is between the pads);
-//! - **held** by a spring–damper between the pinch point and the part's point that was under it at closing
-//!   (force only for drawers and doors, whose handles turn in the fingers; force and torque for a free object),
-//!   applied to both bodies through `xfrc_applied`, so the part moves only as its joint allows and the arm feels
-//!   the load; a force beyond `slip_n` (friction of the grip) means the grasp slipped and the coupling ends.
+//! The grasp is physical (the scene is compiled with `robot_contacts`): the 2F-85's pads touch the part, its
+//! own actuator closes them (commanded fully closed, so it squeezes at its force limit), and the part is held
+//! only by the pads' friction. `grip::GripMonitor` reads MuJoCo's contacts each step:
+//! - **grasped** when, after closing, both pads press on the target part;
+//! - **held** while both keep pressing, the friction demand stays inside the cone and the part's point
+//!   that was at the pinch stays with the hand (a free part also keeps its orientation in the hand); a pad off
+//!   the part or contacts near the cone for longer than the slip window, or a drift or turn beyond the limits,
+//!   means the grasp slipped.
 //! - **motion** is admittance-like, as the real arm's Cartesian impedance control: each control period the hand
 //!   is commanded `lead_m` ahead of the held point along the direction (rate-limited), so a blocked motion
-//!   (a wrong direction, a drawer pushed shut) stalls instead of tearing the grasp.
+//!   (a wrong direction, a drawer pushed shut) stalls instead of tearing the grasp; after a slip the hand goes
+//!   on along the direction, and where the part ends up is physics. On a drawer or door the hand
+//!   turns with the part (a compliant wrist), so the handle does not have to twist between the pads.
 
 use mujoco_rs::prelude::*;
 use nalgebra::{Rotation3, UnitQuaternion, Vector3};
@@ -20,6 +22,8 @@ use raap_lift::grasp::Grasp;
 use raap_sim::ik::{Ik, Pose};
 use raap_sim::objects::Articulation;
 use raap_sim::{Renderer, RgbdFrame, Sim};
+
+use crate::grip::{GripCriteria, GripLoad, GripMonitor, Pads, body_pose};
 use serde::Serialize;
 
 /// Timing, control and success settings.
@@ -47,12 +51,8 @@ pub struct ExecOptions {
     pub lead_step_m: f64,
     pub lead_max_m: f64,
     pub max_speed_m_s: f64,
-    pub stiffness_n_m: f64,
-    pub damping_n_s_m: f64,
-    pub torsion_nm_rad: f64,
-    pub torsion_damping_nms_rad: f64,
-    /// Coupling force (N) beyond which the grasp slips: friction μ ≈ 0.5 of the 2F-85's grip force.
-    pub slip_n: f64,
+    /// When a grasp counts as held or slipped (contact forces).
+    pub grip: GripCriteria,
     /// Allowed penetration of robot and scene geoms along the planned path (m): the sampler sees one view.
     pub collision_margin_m: f64,
     /// Frames recorded per second (0 = none).
@@ -70,7 +70,7 @@ impl Default for ExecOptions {
             max_joint_speed_rad_s: 0.25,
             approach_s: 0.6,
             settle_s: 1.0,
-            close_s: 0.4,
+            close_s: 0.5,
             motion_max_s: 6.0,
             hold_s: 0.3,
             release_s: 0.5,
@@ -80,13 +80,7 @@ impl Default for ExecOptions {
             lead_step_m: 0.0005,
             lead_max_m: 0.04,
             max_speed_m_s: 0.15,
-            // Explicit forces: stiffness and damping stay well inside the 2 ms step's stability limit for the
-            // lightest part seen at its handle (a mug's effective mass there is < 0.1 kg).
-            stiffness_n_m: 2000.0,
-            damping_n_s_m: 12.0,
-            torsion_nm_rad: 1.0,
-            torsion_damping_nms_rad: 0.004,
-            slip_n: 90.0,
+            grip: GripCriteria::default(),
             collision_margin_m: 0.005,
             fps: 15.0,
             drawer_m: 0.10,
@@ -110,10 +104,47 @@ pub struct Outcome {
     /// Distance of the pinch point from the planned grasp when the fingers closed (m): servo tracking.
     pub pinch_error_m: f64,
     pub held_at_end: bool,
-    /// Progress of the held point along the commanded direction (m).
+    /// Progress of the held point along the commanded direction (m); after a slip, of the hand.
     pub progress_m: f64,
     pub motion_s: f64,
     pub ik_failures: usize,
+    /// The pads' contacts with the part when the fingers had closed.
+    pub grip_at_close: GripLoad,
+    /// While the part was held: deepest pad penetration (m), largest friction-cone use, largest drift of the
+    /// held point in the hand (m), of a free part's turn in the hand (rad), time near the cone (s); and a free
+    /// part's largest kinetic energy (J) over the hold phase.
+    pub max_penetration_m: f64,
+    pub max_cone_use: f64,
+    pub max_drift_m: f64,
+    pub max_twist_rad: f64,
+    pub sliding_s: f64,
+    pub hold_max_kinetic_j: f64,
+}
+
+impl Outcome {
+    /// A trial that ended before execution (no affordance, no grasp, no plan).
+    pub fn not_run(reason: &str, threshold: f64, unit: &'static str) -> Self {
+        Outcome {
+            success: false,
+            reason: reason.into(),
+            object_motion: 0.0,
+            threshold,
+            unit,
+            grasped: false,
+            pinch_error_m: f64::NAN,
+            held_at_end: false,
+            progress_m: 0.0,
+            motion_s: 0.0,
+            ik_failures: 0,
+            grip_at_close: GripLoad::default(),
+            max_penetration_m: 0.0,
+            max_cone_use: 0.0,
+            max_drift_m: 0.0,
+            max_twist_rad: 0.0,
+            sliding_s: 0.0,
+            hold_max_kinetic_j: 0.0,
+        }
+    }
 }
 
 /// A collision-checked joint plan to a grasp.
@@ -240,95 +271,6 @@ impl Planner {
     }
 }
 
-/// Whether the target part lies between the closed fingers: rays from both open finger positions towards the
-/// pinch point hit it, at one of three depths along the approach.
-fn part_between_fingers(sim: &mut Sim, part_body: usize, rot: &Rotation3<f64>) -> bool {
-    let pinch = sim.pinch().pos;
-    let c = rot * Vector3::y();
-    let a = rot * Vector3::z();
-    let half = 0.0425;
-    // Only group 0: the object; the robot's geoms are in groups 2 and 3.
-    let groups = [1u8, 0, 0, 0, 0, 0];
-    [-0.008, 0.0, 0.008].iter().any(|&dz| {
-        [1.0, -1.0].iter().all(|&s| {
-            let from = pinch + a * dz + c * (s * half);
-            let dir = -c * s;
-            let (g, d) = sim.data.ray(&from.into(), &dir.into(), Some(&groups), true, None, None);
-            g.is_some_and(|g| sim.model.geom_bodyid()[g] as usize == part_body && d <= half + 1e-3)
-        })
-    })
-}
-
-/// The spring–damper between the hand and the held part.
-struct Coupling {
-    part: usize,
-    hand: usize,
-    /// The held point in the part's body frame.
-    local_m: Vector3<f64>,
-    /// Part orientation relative to the hand at closing (free objects only).
-    hand_from_part: Option<UnitQuaternion<f64>>,
-    prev_stretch: Vector3<f64>,
-    prev_twist: Vector3<f64>,
-}
-
-fn body_pose(data: &MjData<std::sync::Arc<MjModel>>, b: usize) -> (Vector3<f64>, UnitQuaternion<f64>) {
-    let q = data.xquat()[b];
-    (Vector3::from(data.xpos()[b]), UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])))
-}
-
-impl Coupling {
-    fn held_point(&self, sim: &Sim) -> Vector3<f64> {
-        let (p, r) = body_pose(&sim.data, self.part);
-        p + r * self.local_m
-    }
-
-    /// Applies the coupling wrench; returns the spring's force (N) — the sustained load the grip's friction must
-    /// carry (the damping term is left out: it spikes on contact chatter without loading the grip).
-    fn apply(&mut self, sim: &mut Sim, o: &ExecOptions, dt: f64) -> f64 {
-        let pinch = sim.pinch();
-        let w = self.held_point(sim);
-        let s = pinch.pos - w;
-        let f = s * o.stiffness_n_m + (s - self.prev_stretch) / dt * o.damping_n_s_m;
-        tracing::trace!(stretch_m = s.norm(), force_n = f.norm(), "coupling");
-        self.prev_stretch = s;
-        let com_part = Vector3::from(sim.data.xipos()[self.part]);
-        let com_hand = Vector3::from(sim.data.xipos()[self.hand]);
-        let mut tau_part = (w - com_part).cross(&f);
-        let mut tau_hand = (pinch.pos - com_hand).cross(&(-f));
-        if let Some(rel) = self.hand_from_part {
-            let (_, r_part) = body_pose(&sim.data, self.part);
-            let want = UnitQuaternion::from_rotation_matrix(&pinch.rot) * rel;
-            let e = (want * r_part.inverse()).scaled_axis();
-            let tau = e * o.torsion_nm_rad + (e - self.prev_twist) / dt * o.torsion_damping_nms_rad;
-            self.prev_twist = e;
-            tracing::trace!(twist_rad = e.norm(), "coupling torsion");
-            tau_part += tau;
-            tau_hand -= tau;
-        }
-        let x = sim.data.xfrc_applied_mut();
-        x[self.part] = [f.x, f.y, f.z, tau_part.x, tau_part.y, tau_part.z];
-        x[self.hand] = [-f.x, -f.y, -f.z, tau_hand.x, tau_hand.y, tau_hand.z];
-        s.norm() * o.stiffness_n_m
-    }
-
-    fn release(&self, sim: &mut Sim) {
-        let x = sim.data.xfrc_applied_mut();
-        x[self.part] = [0.0; 6];
-        x[self.hand] = [0.0; 6];
-    }
-}
-
-/// Applies the coupling for one step; ends it and returns true when the grasp slips.
-fn hold(coupling: &mut Option<Coupling>, sim: &mut Sim, o: &ExecOptions, dt: f64) -> bool {
-    let Some(c) = coupling.as_mut() else { return false };
-    if c.apply(sim, o, dt) <= o.slip_n {
-        return false;
-    }
-    c.release(sim);
-    *coupling = None;
-    true
-}
-
 /// The success threshold of the scene's task and its unit: drawer opening (m), door angle (rad), lift (m).
 pub fn success_threshold(art: &Articulation, o: &ExecOptions) -> (f64, &'static str) {
     match art {
@@ -362,18 +304,26 @@ impl<'a> Recorder<'a> {
         Recorder { renderer, frames: Vec::new(), next_t: 0.0 }
     }
 
+    fn due(&self, t: f64, fps: f64) -> bool {
+        self.renderer.is_some() && fps > 0.0 && t + 1e-9 >= self.next_t
+    }
+
     fn tick(&mut self, sim: &mut Sim, t: f64, fps: f64) -> crate::error::Result<()> {
-        let Some(r) = self.renderer.as_deref_mut() else { return Ok(()) };
-        if fps <= 0.0 || t + 1e-9 < self.next_t {
+        if !self.due(t, fps) {
             return Ok(());
         }
+        let Some(r) = self.renderer.as_deref_mut() else { return Ok(()) };
         self.frames.push(r.render(&mut sim.data)?);
         self.next_t += 1.0 / fps;
         Ok(())
     }
 }
 
-/// One physics step under position control, recording a frame when one is due.
+/// One physics step under position control, recording a frame when one is due. What the step leaves in
+/// `data` (positions, contacts, contact forces) is the state at the step's start, 2 ms old, which is what the
+/// grasp monitor reads; a frame gets a `forward` first (it does not change what the next step computes: the
+/// solver's warm start is saved by the integrator, not by `forward`), so a trial is the same with or without
+/// frames.
 fn advance(
     sim: &mut Sim,
     q: &[f64; 6],
@@ -385,12 +335,31 @@ fn advance(
 ) -> crate::error::Result<()> {
     sim.command(q, grip);
     sim.data.step();
-    // Positions after the step (mj_step leaves them from before its integration), so the coupling and
-    // the recorded frames see the same state whether or not frames are recorded.
-    sim.data.forward();
     *t += dt;
+    if rec.due(*t, fps) {
+        sim.data.forward();
+    }
     rec.tick(sim, *t, fps)
 }
+
+/// Kinetic energy (J) of a free body from its free joint's velocity (linear at the body origin in world,
+/// angular in the body frame).
+fn free_kinetic_j(sim: &Sim, body: usize, dof: usize) -> f64 {
+    let m = &sim.model;
+    let v = sim.data.qvel();
+    let w = Vector3::new(v[dof + 3], v[dof + 4], v[dof + 5]);
+    let (p, r) = body_pose(&sim.data, body);
+    let com = Vector3::from(sim.data.xipos()[body]);
+    let v_com = Vector3::new(v[dof], v[dof + 1], v[dof + 2]) + (r * w).cross(&(com - p));
+    // Angular part about the centre of mass, in the principal (inertial) frame.
+    let iq = m.body_iquat()[body];
+    let w_i = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(iq[0], iq[1], iq[2], iq[3])).inverse() * w;
+    let inertia = Vector3::from(m.body_inertia()[body]);
+    0.5 * m.body_mass()[body] * v_com.norm_squared() + 0.5 * w_i.component_mul(&w_i).dot(&inertia)
+}
+
+/// The 2F-85's command when closing: fully closed, so the position servo presses at its force limit.
+pub const GRIP_CLOSED: f64 = 255.0;
 
 /// Runs a planned grasp and the motion along `direction` (unit, world), from the arm at `plan.q_start`.
 pub fn execute(
@@ -407,11 +376,12 @@ pub fn execute(
         .model
         .name_to_id(MjtObjBase::mjOBJ_BODY, &part_name)
         .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: part_name.clone() })?;
-    let hand = sim.model.site_bodyid()[sim.idx.pinch_site] as usize;
+    let pads = Pads::find(&sim.model)
+        .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: "g_left_pad/g_right_pad".into() })?;
     let free = matches!(sim.spec.object.articulation, Articulation::Free { .. });
+    let free_dof = free_joint_dof(sim);
     let (threshold, unit) = success_threshold(&sim.spec.object.articulation, o);
     let z0 = if free { object_motion(sim, 0.0) } else { 0.0 };
-    let grip_closed = (255.0 * (1.0 - (plan.grasp.width_m - 0.004) / 0.085)).clamp(0.0, 255.0);
     let mut t = 0.0;
     let step = |sim: &mut Sim, q: &[f64; 6], grip: f64, t: &mut f64, rec: &mut Recorder| -> crate::error::Result<()> {
         advance(sim, q, grip, t, dt, rec, o.fps)
@@ -436,7 +406,6 @@ pub fn execute(
     let want = Vector3::from(plan.grasp.pinch_m);
     let t_settle = t;
     while t - t_settle < o.settle_s {
-        sim.data.forward();
         if (sim.pinch().pos - want).norm() < 0.002 {
             break;
         }
@@ -444,37 +413,31 @@ pub fn execute(
     }
     let n = (o.close_s / dt).round() as usize;
     for k in 0..n {
-        step(sim, &q_grasp, grip_closed * smoothstep(k as f64 / n as f64 * 1.5), &mut t, rec)?;
+        step(sim, &q_grasp, GRIP_CLOSED * smoothstep(k as f64 / n as f64 * 1.5), &mut t, rec)?;
     }
     sim.data.forward();
     let pinch_error_m = (sim.pinch().pos - Vector3::from(plan.grasp.pinch_m)).norm();
-    let grasped = part_between_fingers(sim, part, &plan.rot);
-    let mut coupling = grasped.then(|| {
-        let (p, r) = body_pose(&sim.data, part);
-        let pinch = sim.pinch();
-        Coupling {
-            part,
-            hand,
-            local_m: r.inverse() * (pinch.pos - p),
-            hand_from_part: free.then(|| UnitQuaternion::from_rotation_matrix(&pinch.rot).inverse() * r),
-            prev_stretch: Vector3::zeros(),
-            prev_twist: Vector3::zeros(),
-        }
-    });
+    let mut monitor = GripMonitor::start(sim, pads, part, o.grip, free);
+    let grip_at_close = monitor.last;
+    let grasped = grip_at_close.pinched(o.grip.min_pad_n);
+    monitor.settle(sim);
+    tracing::debug!(?grip_at_close, grasped, "fingers closed");
     // Motion along the direction.
     let mut ik = Ik::new(sim.model.clone())?;
-    let start = coupling.as_ref().map_or(sim.pinch().pos, |c| c.held_point(sim));
+    let start = monitor.held_point(sim);
     let mut target = sim.pinch().pos;
     let mut q_cmd = q_grasp;
-    let (mut ik_failures, mut slipped) = (0usize, false);
+    let mut ik_failures = 0usize;
     let control_every = ((0.01 / dt).round() as usize).max(1);
     let t_motion0 = t;
     let mut progress = 0.0;
     let mut last_progress = (t, 0.0);
     let (mut lead, mut last_control_progress) = (o.lead_m, 0.0);
     let mut k = 0usize;
-    while t - t_motion0 < o.motion_max_s {
-        let held = coupling.as_ref().map_or(sim.pinch().pos, |c| c.held_point(sim));
+    while grasped && t - t_motion0 < o.motion_max_s {
+        // Once slipped, the hand carries on as the robot would (it only feels the lighter load): what the part
+        // does then is physics; success is judged on where it ends up and whether it is still held.
+        let held = if monitor.slipped { sim.pinch().pos } else { monitor.held_point(sim) };
         progress = (held - start).dot(&d);
         if progress >= o.budget_m {
             break;
@@ -493,30 +456,35 @@ pub fn execute(
             let delta = want - target;
             let max_step = o.max_speed_m_s * dt * control_every as f64;
             target += if delta.norm() > max_step { delta * (max_step / delta.norm()) } else { delta };
-            match ik.solve(&q_cmd, &Pose { pos: target, rot: plan.rot }, "motion") {
+            // A drawer's or door's handle turns the hand with it; a free part is carried at the grasp's pose.
+            let rot = if free { plan.rot } else { monitor.part_turn(sim).to_rotation_matrix() * plan.rot };
+            match ik.solve(&q_cmd, &Pose { pos: target, rot }, "motion") {
                 Ok(q) => q_cmd = q,
                 Err(_) => ik_failures += 1,
             }
         }
         k += 1;
-        slipped |= hold(&mut coupling, sim, o, dt);
-        step(sim, &q_cmd, grip_closed, &mut t, rec)?;
+        step(sim, &q_cmd, GRIP_CLOSED, &mut t, rec)?;
+        monitor.update(sim, dt);
     }
     let motion_s = t - t_motion0;
     let q_now = sim.arm_q();
     tracing::debug!(?q_cmd, ?q_now, lead, progress, "motion ended");
     let n = (o.hold_s / dt).round() as usize;
+    let mut hold_max_kinetic_j: f64 = 0.0;
     for _ in 0..n {
-        slipped |= hold(&mut coupling, sim, o, dt);
-        step(sim, &q_cmd, grip_closed, &mut t, rec)?;
+        step(sim, &q_cmd, GRIP_CLOSED, &mut t, rec)?;
+        if grasped {
+            monitor.update(sim, dt);
+        }
+        if let Some(dof) = free_dof {
+            hold_max_kinetic_j = hold_max_kinetic_j.max(free_kinetic_j(sim, part, dof));
+        }
     }
     sim.data.forward();
     let motion = object_motion(sim, z0);
-    let held_at_end = coupling.is_some();
+    let held_at_end = grasped && monitor.held();
     // Release and back off along the approach axis.
-    if let Some(c) = coupling.take() {
-        c.release(sim);
-    }
     let a = plan.rot * Vector3::z();
     let back = Pose { pos: sim.pinch().pos - a * 0.06, rot: plan.rot };
     let q_back = ik.solve(&q_cmd, &back, "retreat").unwrap_or(q_cmd);
@@ -531,7 +499,7 @@ pub fn execute(
         "success"
     } else if !grasped {
         "grasp_missed"
-    } else if slipped {
+    } else if monitor.slipped {
         "slipped"
     } else {
         "not_far_enough"
@@ -548,5 +516,19 @@ pub fn execute(
         progress_m: progress,
         motion_s,
         ik_failures,
+        grip_at_close,
+        max_penetration_m: monitor.max_penetration_m,
+        max_cone_use: monitor.max_cone_use,
+        max_drift_m: monitor.max_drift_m,
+        max_twist_rad: monitor.max_twist_rad,
+        sliding_s: monitor.sliding_s,
+        hold_max_kinetic_j,
     })
+}
+
+/// The first dof of the moving part's free joint, if it is a free object.
+fn free_joint_dof(sim: &Sim) -> Option<usize> {
+    let Articulation::Free { joint, .. } = &sim.spec.object.articulation else { return None };
+    let j = sim.model.name_to_id(MjtObjBase::mjOBJ_JOINT, joint)?;
+    Some(sim.model.jnt_dofadr()[j] as usize)
 }

@@ -6,10 +6,13 @@
 pub mod error;
 pub mod eval;
 pub mod execute;
+pub mod grip;
 pub mod trial;
 pub mod viz;
 
 pub use error::{ExecError, Result};
 pub use execute::{ExecOptions, Outcome, Recorder};
 pub use raap_lift::{Affordance3d, LiftOptions};
-pub use trial::{Affordance2d, TrialOptions, TrialReport, TrialScene, ground_truth, run_trial, setup};
+pub use trial::{
+    Affordance2d, TrialOptions, TrialReport, TrialScene, ground_truth, run_grasp, run_trial, scene_grasp, setup,
+};

@@ -37,7 +37,9 @@ pub struct TrialScene {
 /// before it looks, and the reach that follows is short: the servos move ≤ ~0.3 rad/s) — lets it settle, and
 /// renders the exterior camera.
 pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Renderer>) -> Result<TrialScene> {
-    let mut sim = Sim::new(SceneSpec::generate(task, seed), robot)?;
+    let mut spec = SceneSpec::generate(task, seed);
+    spec.robot_contacts = true;
+    let mut sim = Sim::new(spec, robot)?;
     let mut ik = Ik::new(sim.model.clone())?;
     let home = ik.fk(&HOME_Q);
     let target = Vector3::from(sim.spec.object.grasp.point_m);
@@ -112,19 +114,7 @@ pub struct TrialOptions {
 
 fn no_plan(reason: &str, scene: &TrialScene, o: &ExecOptions) -> Outcome {
     let (threshold, unit) = success_threshold(&scene.sim.spec.object.articulation, o);
-    Outcome {
-        success: false,
-        reason: reason.into(),
-        object_motion: 0.0,
-        threshold,
-        unit,
-        grasped: false,
-        pinch_error_m: f64::NAN,
-        held_at_end: false,
-        progress_m: 0.0,
-        motion_s: 0.0,
-        ik_failures: 0,
-    }
+    Outcome::not_run(reason, threshold, unit)
 }
 
 /// Lifts `aff`, grasps and executes it in `scene`.
@@ -178,4 +168,33 @@ pub fn run_trial(
     report.grasp = Some(plan.grasp);
     report.outcome = execute(&mut scene.sim, &plan, direction, &o.exec, rec)?;
     Ok(report)
+}
+
+/// Plans and executes one given grasp with the motion `direction` (unit, world) in `scene`, without lifting
+/// an affordance or sampling: for checks of the physics itself (held, slipping, loads). `None` when no
+/// collision-free plan reaches the grasp.
+pub fn run_grasp(
+    scene: &mut TrialScene,
+    grasp: &Grasp,
+    direction: Vector3<f64>,
+    o: &ExecOptions,
+    rec: &mut Recorder,
+) -> Result<Option<Outcome>> {
+    let mut planner = Planner::new(&scene.sim, scene.q_home)?;
+    let Some(plan) = planner.plan(&scene.sim, grasp, o) else { return Ok(None) };
+    Ok(Some(execute(&mut scene.sim, &plan, direction, o, rec)?))
+}
+
+/// The scene's own ground-truth grasp (the demonstration's: contact point, approach and closing axes, width)
+/// as a grasp to execute.
+pub fn scene_grasp(scene: &TrialScene) -> Grasp {
+    let g = scene.sim.spec.object.grasp;
+    Grasp {
+        pinch_m: g.point_m,
+        approach: g.approach,
+        closing: g.closing,
+        width_m: g.width_m,
+        distance_to_contact_m: 0.0,
+        antipodal_cos: 1.0,
+    }
 }

@@ -6,8 +6,8 @@
 //!   (1 = object, 2 = "Right Hand" = the robot), `color.json`, `intrin.npy` — pick-ups of HOI4D categories
 //!   (mug C2, bottle C5, bowl C7, kettle C12) only; other tasks are not HOI4D data and are skipped.
 //!
-//! DROID poses are in the robot base frame (the UR5e `base` body; see [`crate::robot::world_from_base`]),
-//! rotations as Euler xyz. The 6-joint UR5e fills DROID's 7 joint slots with a trailing 0.
+//! DROID poses are in the robot base frame (the controller's, UR's DH `base`, = world here; not the Menagerie
+//! `base` body, see [`crate::robot::world_from_base`]), rotations as Euler xyz. The 6-joint UR5e fills DROID's 7 joint slots with a trailing 0.
 
 use crate::demo::Episode;
 use crate::error::Result;

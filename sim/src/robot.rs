@@ -28,9 +28,18 @@ fn raap_home() -> Result<PathBuf> {
     raap_cli::find_raap_home().map_err(|cwd| SimError::NoHome(format!("searched above {}", cwd.display())))
 }
 
-/// Pose of the UR5e `base` body in world: the Menagerie file turns it half a turn about z (`quat="0 0 0 -1"`)
-/// at the origin. DROID records poses in this frame.
+/// The robot's base frame in world: the frame the UR controller reports tool poses in (UR's DH `base`), which
+/// DROID's `cartesian_position` and camera extrinsics are written in. It is the world frame itself: the UR5e DH
+/// chain's flange matches MuJoCo's `attachment_site` in world coordinates (`executor/tests/ur5e_dh_vs_mujoco.rs`).
+/// Not to be confused with the Menagerie `base` *body*, UR's `base_link` mesh frame, turned half a turn about z
+/// ([`world_from_base_link`]) as in UR's own description (`base_link` → `base` is Rz(π)).
 pub fn world_from_base() -> nalgebra::Isometry3<f64> {
+    nalgebra::Isometry3::identity()
+}
+
+/// Pose of the Menagerie UR5e `base` body (UR's `base_link`, the mesh frame) in world: `quat="0 0 0 -1"`, half a
+/// turn about z, at the origin.
+pub fn world_from_base_link() -> nalgebra::Isometry3<f64> {
     nalgebra::Isometry3::from_parts(
         nalgebra::Translation3::identity(),
         nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), std::f64::consts::PI),

@@ -26,6 +26,11 @@ pub struct Lighting {
     pub key_diffuse: f64,
 }
 
+/// Noslip solver iterations with robot contacts on (docs/sim.md, "Contacts"): MuJoCo's soft friction lets a
+/// pinched mug creep (0.5 mm/s down, 0.5°/s turning on its handle, measured); 4 post-solver iterations make
+/// static friction hold exactly, for about a third more time per step.
+pub const NOSLIP_ITERATIONS: u32 = 4;
+
 /// Everything drawn for one episode, before compiling.
 #[derive(Debug, Clone)]
 pub struct SceneSpec {
@@ -38,6 +43,9 @@ pub struct SceneSpec {
     pub wall_rgb: [f64; 3],
     /// Offset of the robot's start pose from the pre-grasp pose (m, world).
     pub start_offset_m: [f64; 3],
+    /// Robot–object contacts: off for the scripted demonstrations (their grasp is kinematic), on for the
+    /// executor, whose gripper holds parts by friction. Not drawn from the seed: the same scene either way.
+    pub robot_contacts: bool,
 }
 
 /// The RNG stream of one (task, seed): seeds differ per task so `--seed` spans every task independently.
@@ -66,14 +74,14 @@ impl SceneSpec {
         let lateral = Vector3::new(-back.y, back.x, 0.0) * rng.random_range(-0.08..0.08);
         let start_offset_m =
             (back * rng.random_range(0.12..0.2) + lateral + Vector3::z() * rng.random_range(0.08..0.16)).into();
-        SceneSpec { task, seed, object, camera, lighting, table_rgb, wall_rgb, start_offset_m }
+        SceneSpec { task, seed, object, camera, lighting, table_rgb, wall_rgb, start_offset_m, robot_contacts: false }
     }
 
     /// The whole MJCF document.
     pub fn mjcf(&self, robot: &RobotFiles) -> Result<String> {
         let l = &self.lighting;
         let head = format!(
-            r#"  <option cone="elliptic" impratio="10"/>
+            r#"  <option cone="elliptic" impratio="10" noslip_iterations="{noslip}"/>
   <statistic center="0.4 0 0.3" extent="1.5"/>
   <!-- near clip 8 cm (znear × extent): the software depth buffer may be 16-bit, so a far-off near plane buys precision. -->
   <visual>
@@ -84,13 +92,19 @@ impl SceneSpec {
   </visual>
 "#,
             a = l.ambient,
-            h = l.headlight
+            h = l.headlight,
+            noslip = if self.robot_contacts { NOSLIP_ITERATIONS } else { 0 },
         );
         let (t, w) = (self.table_rgb, self.wall_rgb);
+        let object_world = if self.robot_contacts {
+            self.object.world.replace(objects::mjcf::OBJECT_CONTACT, objects::mjcf::OBJECT_CONTACT_WITH_ROBOT)
+        } else {
+            self.object.world.clone()
+        };
         let d = l.key_dir;
         let world = format!(
             r#"    <light name="key" directional="true" castshadow="false" dir="{:.4} {:.4} {:.4}" diffuse="{k:.3} {k:.3} {k:.3}" specular="0.1 0.1 0.1"/>
-    <geom name="table" type="plane" size="3 3 0.05" rgba="{:.3} {:.3} {:.3} 1" contype="2" conaffinity="2"/>
+    <geom name="table" type="plane" size="3 3 0.05" rgba="{:.3} {:.3} {:.3} 1" contype="2" conaffinity="2" priority="3" condim="3" friction="0.5 0.005 0.0001" solref="0.005 1" solimp="0.95 0.99 0.001"/>
     <geom name="wall_back" type="plane" size="3 2 0.05" pos="2.2 0 0" zaxis="-1 0 0" rgba="{:.3} {:.3} {:.3} 1" contype="0" conaffinity="0"/>
     <geom name="wall_left" type="plane" size="3 2 0.05" pos="0 2.2 0" zaxis="0 -1 0" rgba="{:.3} {:.3} {:.3} 1" contype="0" conaffinity="0"/>
     <geom name="wall_right" type="plane" size="3 2 0.05" pos="0 -2.2 0" zaxis="0 1 0" rgba="{:.3} {:.3} {:.3} 1" contype="0" conaffinity="0"/>
@@ -116,7 +130,7 @@ impl SceneSpec {
             w[1],
             w[2],
             self.camera.mjcf(CAMERA),
-            self.object.world,
+            object_world,
             k = l.key_diffuse,
         );
         robot.compose(&head, &self.object.assets, &world, "")

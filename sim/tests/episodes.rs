@@ -50,10 +50,10 @@ fn depth_back_projects_onto_object_surfaces() {
         let mut sim = Sim::new(SceneSpec::generate(task, seed), &robot).unwrap();
         sim.set_arm(&HOME_Q);
         sim.data.forward();
-        // DROID poses use the robot base frame: the documented constant is what MuJoCo compiled.
+        // The Menagerie `base` body is UR's base_link (Rz π); the documented constant is what MuJoCo compiled.
         let base = sim.model.name_to_id(mujoco_rs::prelude::MjtObjBase::mjOBJ_BODY, "base").unwrap();
         let q = sim.data.xquat()[base];
-        let want = raap_sim::robot::world_from_base().rotation;
+        let want = raap_sim::robot::world_from_base_link().rotation;
         let dot = q[0] * want.w + q[1] * want.i + q[2] * want.j + q[3] * want.k;
         assert!(dot.abs() > 1.0 - 1e-9 && sim.data.xpos()[base] == [0.0; 3], "base pose {q:?}");
         let r = renderer.get_or_insert_with(|| Renderer::new(&sim.model).unwrap());

@@ -77,6 +77,10 @@ enum Cmd {
         /// Reverse the 2D direction (a check that failure is detected).
         #[arg(long)]
         reverse: bool,
+        /// Hold the part this long (s) after the motion, before releasing: e.g. 10 s to measure the grasp's
+        /// stability (penetration, drift, the part's kinetic energy in outcome.json).
+        #[arg(long)]
+        hold_s: Option<f64>,
     },
     /// Trials per task over a split's test episodes (or fresh seeds), for each method; the success-rate table.
     Eval {
@@ -101,9 +105,13 @@ enum Cmd {
         methods: Vec<Method>,
         #[command(flatten)]
         engine: EngineArgs,
-        /// Output folder: results.json, table.md and one picture per trial.
+        /// Output folder: results.json, table.md, one picture per trial and `failures/<method>_<reason>.png`
+        /// (the first trial of each failure reason).
         #[arg(long)]
         out: PathBuf,
+        /// Frames recorded per simulated second for the trial pictures (rendering costs ~0.1 s a frame).
+        #[arg(long, default_value_t = 2.0)]
+        fps: f64,
     },
 }
 
@@ -258,7 +266,11 @@ fn main() -> ExitCode {
         let robot = RobotFiles::locate().context("robot models (run `make setup`, or set RAAP_SIM_ROBOTS)")?;
         let opts = TrialOptions::default();
         match cli.cmd {
-            Cmd::Sim { task, seed, method, engine, out, reverse } => {
+            Cmd::Sim { task, seed, method, engine, out, reverse, hold_s } => {
+                let mut opts = opts;
+                if let Some(h) = hold_s {
+                    opts.exec.hold_s = h;
+                }
                 let k = engine.k;
                 let mut engines = Engines { args: engine, open: Default::default() };
                 let eng = if method == Method::Gt { None } else { Some(engines.get(task)?) };
@@ -274,7 +286,9 @@ fn main() -> ExitCode {
                 write_outputs(&out, &scene, &report, &rec, true)?;
                 emit(cli.output, &report, summary)
             }
-            Cmd::Eval { split, seed_start, split_name, tasks, trials, methods, engine, out } => {
+            Cmd::Eval { split, seed_start, split_name, tasks, trials, methods, engine, out, fps } => {
+                let mut opts = opts;
+                opts.exec.fps = fps;
                 let want = tasks.as_deref().map(Task::parse_list).transpose().map_err(|e| UsageError(e.to_string()))?;
                 let (mut episodes, source) = match (&split, seed_start) {
                     (Some(split), _) => (test_episodes(split, &split_name)?, split.display().to_string()),
@@ -301,24 +315,32 @@ fn main() -> ExitCode {
                 let mut engines = Engines { args: engine, open: Default::default() };
                 let mut table = SuccessTable::default();
                 let mut reports = Vec::new();
+                let mut walls = Vec::new();
+                let mut pictures: std::collections::BTreeMap<(String, String), PathBuf> = Default::default();
                 let mut renderer: Option<Renderer> = None;
                 let pb = bar((chosen.len() * methods.len()) as u64, "trials");
                 for (task, seed) in &chosen {
                     for m in &methods {
                         pb.set_message(format!("{task} {seed} {m:?}"));
+                        let t0 = std::time::Instant::now();
+                        let dir = out.join(format!("{}_{seed:06}_{m:?}", task.id()).to_lowercase());
                         let mut scene = setup(*task, *seed, &robot, &mut renderer)?;
                         let eng = if *m == Method::Gt { None } else { Some(engines.get(*task)?) };
                         let result = affordance(&scene, *m, eng, k).and_then(|aff| {
                             let mut rec = Recorder::new(renderer.as_mut());
                             let r = run_trial(&mut scene, m.label(), aff, &opts, &mut rec)?;
-                            let dir = out.join(format!("{}_{seed:06}_{m:?}", task.id()).to_lowercase());
                             write_outputs(&dir, &scene, &r, &rec, false)?;
                             Ok(r)
                         });
                         match result {
                             Ok(r) => {
+                                if !r.outcome.success {
+                                    let key = (format!("{m:?}").to_lowercase(), r.outcome.reason.clone());
+                                    pictures.entry(key).or_insert_with(|| dir.join("trial.png"));
+                                }
                                 table.add(&r);
                                 reports.push(r);
+                                walls.push(t0.elapsed().as_secs_f64());
                             }
                             Err(e) => tracing::warn!(task = task.id(), seed, method = ?m, "trial skipped: {e:#}"),
                         }
@@ -329,9 +351,30 @@ fn main() -> ExitCode {
                 std::fs::create_dir_all(&out)?;
                 let md = table.markdown();
                 std::fs::write(out.join("table.md"), &md)?;
-                let json = serde_json::json!({ "table": &table, "trials": &reports });
+                let fdir = out.join("failures");
+                std::fs::create_dir_all(&fdir)?;
+                for ((m, reason), pic) in &pictures {
+                    std::fs::copy(pic, fdir.join(format!("{m}_{reason}.png")))
+                        .with_context(|| format!("copying {}", pic.display()))?;
+                }
+                let mut sorted = walls.clone();
+                sorted.sort_by(f64::total_cmp);
+                let wall = serde_json::json!({
+                    "mean_s": walls.iter().sum::<f64>() / walls.len().max(1) as f64,
+                    "median_s": sorted.get(sorted.len() / 2),
+                    "max_s": sorted.last(),
+                });
+                let json =
+                    serde_json::json!({ "table": &table, "trials": &reports, "trial_wall_s": &walls, "wall": wall });
                 std::fs::write(out.join("results.json"), serde_json::to_vec_pretty(&json)?)?;
-                emit(cli.output, &json, |_| format!("Success rate over {} episodes:\n\n{md}", chosen.len()))
+                emit(cli.output, &json, |j| {
+                    format!(
+                        "Success rate over {} episodes:\n\n{md}\nfailures by reason: {}\ntrial wall time (s): {}\n",
+                        chosen.len(),
+                        serde_json::to_string(&table.failures).unwrap_or_default(),
+                        j["wall"]
+                    )
+                })
             }
         }
     })

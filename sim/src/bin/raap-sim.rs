@@ -56,6 +56,16 @@ enum Cmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Print the compiled scene's MJCF of (task, seed) to stdout, e.g. to open it in MuJoCo's viewer.
+    Mjcf {
+        #[arg(long)]
+        task: Task,
+        #[arg(long)]
+        seed: u64,
+        /// With robot–object contacts on (the executor's physical grasping), as `raap-exec` compiles it.
+        #[arg(long)]
+        robot_contacts: bool,
+    },
     /// Time whole episodes (scene build, IK, physics, 15 Hz RGB-D rendering) per task.
     Bench {
         #[arg(long, default_value = "all")]
@@ -129,6 +139,12 @@ fn main() -> ExitCode {
                 emit(cli.output, &serde_json::json!({"out": out, "tiles": tiles.len()}), |_| {
                     format!("{} tiles -> {}\n", tiles.len(), out.display())
                 })
+            }
+            Cmd::Mjcf { task, seed, robot_contacts } => {
+                let mut spec = raap_sim::SceneSpec::generate(task, seed);
+                spec.robot_contacts = robot_contacts;
+                print!("{}", spec.mjcf(&robot)?);
+                Ok(())
             }
             Cmd::Bench { tasks: t, episodes, seed } => {
                 let mut renderer = None;

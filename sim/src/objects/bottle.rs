@@ -1,6 +1,7 @@
-//! A bottle: body, shoulder, neck and cap; grasped from above around the neck.
+//! A bottle: body, shoulder, neck and cap; grasped from above around the neck. An empty glass bottle: the
+//! glass is a 3 mm shell (0.2–0.45 kg), the cap solid plastic.
 
-use super::mjcf::{Geoms, body_open};
+use super::mjcf::{Geoms, Mass, body_open, density};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -19,14 +20,18 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let lift = rng.random_range(0.10..0.16);
     let placement = super::graspable_placement(rng);
 
-    let mut g = Geoms::new("obj_bottle_");
+    let mut g = Geoms::with_mass("obj_bottle_", Mass::shell(density::GLASS, 0.003));
     g.cylinder(Vector3::zeros(), Vector3::new(0.0, 0.0, body_h), radius, rgb);
     if let Some(l) = label {
+        // Paper, 80 g/m².
+        g.mass = Mass::Shell { areal_density_kg_m2: 0.08 };
         g.cylinder(Vector3::new(0.0, 0.0, body_h * 0.3), Vector3::new(0.0, 0.0, body_h * 0.7), radius + 0.001, l);
     }
+    g.mass = Mass::shell(density::GLASS, 0.003);
     g.ellipsoid(Vector3::new(0.0, 0.0, body_h), Vector3::new(radius, radius, shoulder_h), rgb);
     let neck0 = body_h + shoulder_h * 0.8;
     g.cylinder(Vector3::new(0.0, 0.0, neck0), Vector3::new(0.0, 0.0, neck0 + neck_h), neck_r, rgb);
+    g.mass = Mass::Solid { density_kg_m3: density::PLASTIC };
     g.cylinder(
         Vector3::new(0.0, 0.0, neck0 + neck_h),
         Vector3::new(0.0, 0.0, neck0 + neck_h + 0.015),

@@ -1,6 +1,6 @@
 //! A bowl: a foot and two stacked flaring bands with a lighter inside; grasped from above at the rim.
 
-use super::mjcf::{Geoms, body_open};
+use super::mjcf::{Geoms, Mass, body_open, density};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -15,10 +15,12 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let lift = rng.random_range(0.10..0.16);
     let placement = super::graspable_placement(rng);
 
-    let mut g = Geoms::new("obj_bowl_");
+    // Ceramic 5 mm shells; the glaze disc inside is a thin solid.
+    let mut g = Geoms::with_mass("obj_bowl_", Mass::shell(density::CERAMIC, 0.005));
     g.cylinder(Vector3::zeros(), Vector3::new(0.0, 0.0, 0.008), radius * 0.45, rgb);
     g.cylinder(Vector3::new(0.0, 0.0, 0.008), Vector3::new(0.0, 0.0, height * 0.5), radius * 0.78, rgb);
     g.cylinder(Vector3::new(0.0, 0.0, height * 0.5), Vector3::new(0.0, 0.0, height), radius, rgb);
+    g.mass = Mass::Solid { density_kg_m3: density::CERAMIC };
     g.cylinder(Vector3::new(0.0, 0.0, height - 0.001), Vector3::new(0.0, 0.0, height + 0.0005), radius * 0.9, inner);
     let world = format!(
         "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",

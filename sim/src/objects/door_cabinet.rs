@@ -28,6 +28,11 @@ pub struct DoorOut {
     pub grasp: Grasp,
 }
 
+/// Door hinges (docs/sim.md, "Masses and joints"): viscous damping (N·m·s/rad) and Coulomb friction (N·m) of
+/// a cabinet's cup hinge — a few newtons at the handle, 0.3–0.4 m from the hinge, to swing a 2–4 kg door.
+pub const HINGE_DAMPING_NMS_RAD: f64 = 0.5;
+pub const HINGE_FRICTION_NM: f64 = 0.4;
+
 impl Door {
     /// The door body (hinge joint `obj_hinge`) in the parent's local frame, and its ground truth in world.
     pub fn build(&self, placement: &Placement, swing_rad: f64) -> DoorOut {
@@ -44,7 +49,7 @@ impl Door {
         let handle_rel = Vector3::new(-self.handle.standoff_m, span - s * self.handle_margin, self.handle_z);
         self.handle.geoms(&mut g, handle_rel, Vector3::z(), -Vector3::x());
         let xml = format!(
-            "{}<joint name=\"obj_hinge\" type=\"hinge\" axis=\"0 0 {s}\" range=\"0 2.0\" damping=\"1\"/>\n{}</body>\n",
+            "{}<joint name=\"obj_hinge\" type=\"hinge\" axis=\"0 0 {s}\" range=\"0 2.0\" damping=\"{HINGE_DAMPING_NMS_RAD}\" frictionloss=\"{HINGE_FRICTION_NM}\"/>\n{}</body>\n",
             body_open("obj_door", origin, 0.0),
             g.xml
         );

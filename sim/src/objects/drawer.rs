@@ -7,6 +7,11 @@ use nalgebra::Vector3;
 use rand::Rng;
 use serde_json::json;
 
+/// Drawer runners (docs/sim.md, "Masses and joints"): viscous damping (N·s/m) and Coulomb friction (N) of a
+/// ball-bearing slide — a 2–4 kg drawer needs a pull of a few newtons to start and ~1 N more at 15 cm/s.
+pub const SLIDE_DAMPING_N_S_M: f64 = 8.0;
+pub const SLIDE_FRICTION_N: f64 = 3.0;
+
 pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let width = rng.random_range(0.36..0.50);
     let depth = rng.random_range(0.30..0.40);
@@ -80,7 +85,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
         handle.geoms(&mut g, hc, Vector3::y(), -Vector3::x());
         let joint = if i == target {
             format!(
-                "<joint name=\"obj_slide\" type=\"slide\" axis=\"-1 0 0\" range=\"0 {:.4}\" damping=\"2\"/>\n",
+                "<joint name=\"obj_slide\" type=\"slide\" axis=\"-1 0 0\" range=\"0 {:.4}\" damping=\"{SLIDE_DAMPING_N_S_M}\" frictionloss=\"{SLIDE_FRICTION_N}\"/>\n",
                 depth * 0.8
             )
         } else {

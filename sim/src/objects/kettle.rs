@@ -1,7 +1,8 @@
 //! A kettle: a round body with a lid and knob, a spout, and either an arched top handle or a side handle;
-//! grasped from above on the handle's top bar.
+//! grasped from above on the handle's top bar. Body, lid and spout are steel shells (0.6 mm), knob and handle
+//! solid plastic: an empty kettle of 0.5–0.9 kg, not the 2–3 kg of a solid one.
 
-use super::mjcf::{Geoms, body_open};
+use super::mjcf::{Geoms, Mass, body_open, density};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -19,15 +20,16 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let lift = rng.random_range(0.10..0.15);
     let placement = super::graspable_placement(rng);
 
-    let mut g = Geoms::new("obj_kettle_");
+    let mut g = Geoms::with_mass("obj_kettle_", Mass::shell(density::STEEL, 0.0006));
     g.cylinder(Vector3::zeros(), Vector3::new(0.0, 0.0, height * 0.85), radius, rgb);
     g.ellipsoid(Vector3::new(0.0, 0.0, height * 0.85), Vector3::new(radius, radius, height * 0.15), rgb);
-    g.cylinder(Vector3::new(0.0, 0.0, height * 0.98), Vector3::new(0.0, 0.0, height * 1.02), radius * 0.5, handle_rgb);
-    g.ellipsoid(Vector3::new(0.0, 0.0, height * 1.04), Vector3::new(0.012, 0.012, 0.01), handle_rgb);
     // Spout on local −x, rising outwards.
     let s0 = Vector3::new(-radius * 0.8, 0.0, height * 0.35);
     let s1 = Vector3::new(-radius - spout_len * 0.7, 0.0, height * 0.35 + spout_len * 0.7);
     g.capsule(s0, s1, 0.011, rgb);
+    g.mass = Mass::Solid { density_kg_m3: density::PLASTIC };
+    g.cylinder(Vector3::new(0.0, 0.0, height * 0.98), Vector3::new(0.0, 0.0, height * 1.02), radius * 0.5, handle_rgb);
+    g.ellipsoid(Vector3::new(0.0, 0.0, height * 1.04), Vector3::new(0.012, 0.012, 0.01), handle_rgb);
     let (grasp_local, closing_local) = if top_handle {
         // Arch over the lid along local x.
         let zt = height + handle_rise;

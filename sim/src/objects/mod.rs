@@ -12,8 +12,8 @@ mod drawer;
 mod handle;
 mod kettle;
 mod microwave;
-mod mjcf;
-mod mug;
+pub mod mjcf;
+pub mod mug;
 mod plate;
 
 pub use handle::{HandleShape, HandleSpec};

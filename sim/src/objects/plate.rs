@@ -1,6 +1,6 @@
 //! A plate: a thin disc with a raised rim band; grasped from above at the rim.
 
-use super::mjcf::{Geoms, body_open};
+use super::mjcf::{Geoms, Mass, body_open, density};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -15,9 +15,11 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let lift = rng.random_range(0.10..0.15);
     let placement = super::graspable_placement(rng);
 
-    let mut g = Geoms::new("obj_plate_");
+    // Ceramic 3 mm shells; the centre disc is a thin solid.
+    let mut g = Geoms::with_mass("obj_plate_", Mass::shell(density::CERAMIC, 0.003));
     g.cylinder(Vector3::zeros(), Vector3::new(0.0, 0.0, thick * 0.6), radius * 0.65, rgb);
     g.cylinder(Vector3::new(0.0, 0.0, thick * 0.3), Vector3::new(0.0, 0.0, thick), radius, rgb);
+    g.mass = Mass::Solid { density_kg_m3: density::CERAMIC };
     g.cylinder(Vector3::new(0.0, 0.0, thick), Vector3::new(0.0, 0.0, thick + 0.0008), radius * 0.7, centre_rgb);
     let world = format!(
         "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
