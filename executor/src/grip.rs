@@ -164,7 +164,8 @@ pub struct GripMonitor {
 
 impl GripMonitor {
     /// Starts watching the grasp of `part` at the current state (fingers closed).
-    /// `check_twist`: whether the part must keep its orientation in the hand (free parts).
+    /// `check_twist`: a free part, which must keep its orientation in the hand and whose contacts may not
+    /// slide while it moves in the hand.
     pub fn start(sim: &Sim, pads: Pads, part: usize, criteria: GripCriteria, check_twist: bool) -> Self {
         let (p, r) = body_pose(&sim.data, part);
         let pinch = sim.pinch();
@@ -244,8 +245,10 @@ impl GripMonitor {
         // Lost: a pad off the part, or the contacts at the cone while the part moves in the hand, for longer
         // than the window; or the part gone from where the hand holds it. Friction at the cone alone is not a
         // slip: closing on a part standing on the table loads one pad to the cone for a moment.
+        // A drawer's or door's handle may slide and turn between the pads (it is meant to): only losing a pad
+        // or the gross drift below ends its grasp.
         let moved = drift >= self.criteria.creep_m || twist >= self.criteria.creep_rad;
-        let bad = !load.pinched(self.criteria.min_pad_n) || (sliding && moved);
+        let bad = !load.pinched(self.criteria.min_pad_n) || (self.check_twist && sliding && moved);
         self.bad_s = if bad { self.bad_s + dt } else { 0.0 };
         if self.bad_s >= self.criteria.slip_window_s || drift > self.criteria.drift_m || twist > self.criteria.twist_rad
         {

@@ -37,6 +37,7 @@ pub struct TrialScene {
 /// before it looks, and the reach that follows is short: the servos move ≤ ~0.3 rad/s) — lets it settle, and
 /// renders the exterior camera.
 pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Renderer>) -> Result<TrialScene> {
+    let t0 = std::time::Instant::now();
     let mut spec = SceneSpec::generate(task, seed);
     spec.robot_contacts = true;
     let mut sim = Sim::new(spec, robot)?;
@@ -64,9 +65,18 @@ pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Re
     if renderer.is_none() {
         *renderer = Some(Renderer::new(&sim.model)?);
     }
+    let t_render = std::time::Instant::now();
     let frame = renderer.as_mut().expect("set above").render(&mut sim.data)?;
+    let render_s = t_render.elapsed().as_secs_f64();
     let camera = sim.camera();
+    let t_mask = std::time::Instant::now();
     let labels = raap_sim::raycast::label_image(&mut sim, &camera);
+    tracing::debug!(
+        setup_s = t0.elapsed().as_secs_f64(),
+        render_s,
+        mask_s = t_mask.elapsed().as_secs_f64(),
+        "scene ready (build + settle + render + ray-cast mask)"
+    );
     let mask = GrayImage::from_fn(labels.width(), labels.height(), |x, y| {
         image::Luma([if labels.get_pixel(x, y)[0] == raap_sim::raycast::LABEL_OBJECT { 255 } else { 0 }])
     });
@@ -127,6 +137,7 @@ pub fn run_trial(
 ) -> Result<TrialReport> {
     let depth = DepthView { depth_m: &scene.frame.depth_m, width: scene.frame.width, height: scene.frame.height };
     let radius = if o.cloud_normal_radius_m > 0.0 { o.cloud_normal_radius_m } else { 0.012 };
+    let t0 = std::time::Instant::now();
     let cloud = ObjectCloud::from_depth(&depth, &scene.mask, &scene.camera, radius, 3)?;
     let mut report = TrialReport {
         task: scene.sim.spec.task.id().into(),
@@ -153,6 +164,8 @@ pub fn run_trial(
     let direction = Vector3::from(lifted.direction_world);
     report.affordance_3d = Some(lifted);
     let mut plan = None;
+    let t_plan = std::time::Instant::now();
+    let lift_sample_s = (t_plan - t0).as_secs_f64();
     let mut planner = Planner::new(&scene.sim, scene.q_home)?;
     for g in grasps.iter().take(60) {
         report.grasps_tried += 1;
@@ -166,7 +179,15 @@ pub fn run_trial(
         return Ok(report);
     };
     report.grasp = Some(plan.grasp);
+    let t_exec = std::time::Instant::now();
     report.outcome = execute(&mut scene.sim, &plan, direction, &o.exec, rec)?;
+    tracing::debug!(
+        lift_sample_s,
+        plan_s = (t_exec - t_plan).as_secs_f64(),
+        execute_s = t_exec.elapsed().as_secs_f64(),
+        grasps_tried = report.grasps_tried,
+        "trial phases"
+    );
     Ok(report)
 }
 
