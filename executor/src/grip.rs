@@ -109,29 +109,18 @@ pub struct GripCriteria {
     pub min_pad_n: f64,
     /// Friction-cone use at or above which the contact is sliding.
     pub sliding_cone_use: f64,
-    /// How long (s) a pad may be off the part or sliding before the grasp counts as slipped.
+    /// How long (s) a pad may be off the part before the grasp counts as slipped.
     pub slip_window_s: f64,
     /// How far (m) the held point may drift from the pinch point (hand frame) before the grasp is lost.
     pub drift_m: f64,
     /// How far (rad) a free part may turn in the hand before the grasp is lost (a part pivoting about a poor
     /// pinch is not moving with the hand). Drawers and doors are not checked: their handles turn in the hand.
     pub twist_rad: f64,
-    /// Movement in the hand (m, rad) that, with the friction at the cone, is a slip in progress.
-    pub creep_m: f64,
-    pub creep_rad: f64,
 }
 
 impl Default for GripCriteria {
     fn default() -> Self {
-        GripCriteria {
-            min_pad_n: 1.0,
-            sliding_cone_use: 0.9,
-            slip_window_s: 0.1,
-            drift_m: 0.02,
-            twist_rad: 0.35,
-            creep_m: 0.003,
-            creep_rad: 0.05,
-        }
+        GripCriteria { min_pad_n: 1.0, sliding_cone_use: 0.9, slip_window_s: 0.1, drift_m: 0.02, twist_rad: 0.35 }
     }
 }
 
@@ -164,8 +153,7 @@ pub struct GripMonitor {
 
 impl GripMonitor {
     /// Starts watching the grasp of `part` at the current state (fingers closed).
-    /// `check_twist`: a free part, which must keep its orientation in the hand and whose contacts may not
-    /// slide while it moves in the hand.
+    /// `check_twist`: a free part, which must keep its orientation in the hand.
     pub fn start(sim: &Sim, pads: Pads, part: usize, criteria: GripCriteria, check_twist: bool) -> Self {
         let (p, r) = body_pose(&sim.data, part);
         let pinch = sim.pinch();
@@ -242,13 +230,10 @@ impl GripMonitor {
         if sliding {
             self.sliding_s += dt;
         }
-        // Lost: a pad off the part, or the contacts at the cone while the part moves in the hand, for longer
-        // than the window; or the part gone from where the hand holds it. Friction at the cone alone is not a
-        // slip: closing on a part standing on the table loads one pad to the cone for a moment.
-        // A drawer's or door's handle may slide and turn between the pads (it is meant to): only losing a pad
-        // or the gross drift below ends its grasp.
-        let moved = drift >= self.criteria.creep_m || twist >= self.criteria.creep_rad;
-        let bad = !load.pinched(self.criteria.min_pad_n) || (self.check_twist && sliding && moved);
+        // Lost: a pad off the part for longer than the window, or the part gone from where the hand holds it
+        // (beyond `drift_m`, or a free part turned beyond `twist_rad`). Contacts at the cone are sliding — a
+        // part settling in the pinch, a handle turning in it — and are reported (`sliding_s`), not a loss.
+        let bad = !load.pinched(self.criteria.min_pad_n);
         self.bad_s = if bad { self.bad_s + dt } else { 0.0 };
         if self.bad_s >= self.criteria.slip_window_s || drift > self.criteria.drift_m || twist > self.criteria.twist_rad
         {
