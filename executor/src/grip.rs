@@ -79,11 +79,9 @@ pub fn grip_load(model: &MjModel, data: &MjData<Arc<MjModel>>, pads: Pads, part:
         };
         let f = data.contact_force(i);
         let n = f[0].max(0.0);
-        let mut t2 = 0.0;
-        for k in 1..(c.dim as usize).min(4) {
-            let mu = c.friction[k - 1].max(1e-9);
-            t2 += (f[k] / mu).powi(2);
-        }
+        // Friction components 1.. (two tangential, then torsion) over their coefficients.
+        let dims = (c.dim as usize).clamp(1, 4);
+        let t2: f64 = f[1..dims].iter().zip(&c.friction).map(|(fk, mu)| (fk / mu.max(1e-9)).powi(2)).sum();
         side.contacts += 1;
         side.normal_n += n;
         side.penetration_m = side.penetration_m.max(-c.dist);
