@@ -155,3 +155,15 @@ fn kettle_is_lifted_by_its_handle() {
     }
     panic!("no seed with both handle kinds: {kinds:?}");
 }
+
+#[test]
+fn bottles_the_sampler_missed_are_lifted_by_the_neck_on_its_axis() {
+    // Seeds whose sampled grasp (on the visible side of the neck) closed on nothing in the benchmark
+    // (docs/BENCHMARKS.md, issue 22): the demonstration's grasp, on the neck's axis, lifts them.
+    for seed in [9502, 9506, 9511] {
+        let mut s = scene(Task::PickupBottle, seed);
+        let g = scene_grasp(&s);
+        let out = lift(&mut s, &g, 1.0);
+        assert!(out.success && out.held_at_end, "bottle {seed}: {out:?}");
+    }
+}
