@@ -37,7 +37,10 @@ pub struct TrialScene {
 /// before it looks, and the reach that follows is short: the servos move ≤ ~0.3 rad/s) — lets it settle, and
 /// renders the exterior camera.
 pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Renderer>) -> Result<TrialScene> {
-    let mut sim = Sim::new(SceneSpec::generate(task, seed), robot)?;
+    let t0 = std::time::Instant::now();
+    let mut spec = SceneSpec::generate(task, seed);
+    spec.robot_contacts = true;
+    let mut sim = Sim::new(spec, robot)?;
     let mut ik = Ik::new(sim.model.clone())?;
     let home = ik.fk(&HOME_Q);
     let target = Vector3::from(sim.spec.object.grasp.point_m);
@@ -62,9 +65,18 @@ pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Re
     if renderer.is_none() {
         *renderer = Some(Renderer::new(&sim.model)?);
     }
+    let t_render = std::time::Instant::now();
     let frame = renderer.as_mut().expect("set above").render(&mut sim.data)?;
+    let render_s = t_render.elapsed().as_secs_f64();
     let camera = sim.camera();
+    let t_mask = std::time::Instant::now();
     let labels = raap_sim::raycast::label_image(&mut sim, &camera);
+    tracing::debug!(
+        setup_s = t0.elapsed().as_secs_f64(),
+        render_s,
+        mask_s = t_mask.elapsed().as_secs_f64(),
+        "scene ready (build + settle + render + ray-cast mask)"
+    );
     let mask = GrayImage::from_fn(labels.width(), labels.height(), |x, y| {
         image::Luma([if labels.get_pixel(x, y)[0] == raap_sim::raycast::LABEL_OBJECT { 255 } else { 0 }])
     });
@@ -112,19 +124,7 @@ pub struct TrialOptions {
 
 fn no_plan(reason: &str, scene: &TrialScene, o: &ExecOptions) -> Outcome {
     let (threshold, unit) = success_threshold(&scene.sim.spec.object.articulation, o);
-    Outcome {
-        success: false,
-        reason: reason.into(),
-        object_motion: 0.0,
-        threshold,
-        unit,
-        grasped: false,
-        pinch_error_m: f64::NAN,
-        held_at_end: false,
-        progress_m: 0.0,
-        motion_s: 0.0,
-        ik_failures: 0,
-    }
+    Outcome::not_run(reason, threshold, unit)
 }
 
 /// Lifts `aff`, grasps and executes it in `scene`.
@@ -137,6 +137,7 @@ pub fn run_trial(
 ) -> Result<TrialReport> {
     let depth = DepthView { depth_m: &scene.frame.depth_m, width: scene.frame.width, height: scene.frame.height };
     let radius = if o.cloud_normal_radius_m > 0.0 { o.cloud_normal_radius_m } else { 0.012 };
+    let t0 = std::time::Instant::now();
     let cloud = ObjectCloud::from_depth(&depth, &scene.mask, &scene.camera, radius, 3)?;
     let mut report = TrialReport {
         task: scene.sim.spec.task.id().into(),
@@ -163,6 +164,8 @@ pub fn run_trial(
     let direction = Vector3::from(lifted.direction_world);
     report.affordance_3d = Some(lifted);
     let mut plan = None;
+    let t_plan = std::time::Instant::now();
+    let lift_sample_s = (t_plan - t0).as_secs_f64();
     let mut planner = Planner::new(&scene.sim, scene.q_home)?;
     for g in grasps.iter().take(60) {
         report.grasps_tried += 1;
@@ -176,6 +179,43 @@ pub fn run_trial(
         return Ok(report);
     };
     report.grasp = Some(plan.grasp);
+    let t_exec = std::time::Instant::now();
     report.outcome = execute(&mut scene.sim, &plan, direction, &o.exec, rec)?;
+    tracing::debug!(
+        lift_sample_s,
+        plan_s = (t_exec - t_plan).as_secs_f64(),
+        execute_s = t_exec.elapsed().as_secs_f64(),
+        grasps_tried = report.grasps_tried,
+        "trial phases"
+    );
     Ok(report)
+}
+
+/// Plans and executes one given grasp with the motion `direction` (unit, world) in `scene`, without lifting
+/// an affordance or sampling: for checks of the physics itself (held, slipping, loads). `None` when no
+/// collision-free plan reaches the grasp.
+pub fn run_grasp(
+    scene: &mut TrialScene,
+    grasp: &Grasp,
+    direction: Vector3<f64>,
+    o: &ExecOptions,
+    rec: &mut Recorder,
+) -> Result<Option<Outcome>> {
+    let mut planner = Planner::new(&scene.sim, scene.q_home)?;
+    let Some(plan) = planner.plan(&scene.sim, grasp, o) else { return Ok(None) };
+    Ok(Some(execute(&mut scene.sim, &plan, direction, o, rec)?))
+}
+
+/// The scene's own ground-truth grasp (the demonstration's: contact point, approach and closing axes, width)
+/// as a grasp to execute.
+pub fn scene_grasp(scene: &TrialScene) -> Grasp {
+    let g = scene.sim.spec.object.grasp;
+    Grasp {
+        pinch_m: g.point_m,
+        approach: g.approach,
+        closing: g.closing,
+        width_m: g.width_m,
+        distance_to_contact_m: 0.0,
+        antipodal_cos: 1.0,
+    }
 }
