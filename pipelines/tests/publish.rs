@@ -145,4 +145,20 @@ fn a_publish_killed_before_its_commit_leaves_the_previous_version_and_the_next_c
     let report: serde_json::Value = serde_json::from_slice(&done.stdout).unwrap();
     assert_eq!(report["rows_added"], 12);
     assert_eq!(ids_in_dataset(&loc), ids_in_memory(&memory));
+
+    // The killed publish's data files are orphans no version names; the explicit cleanup removes them (and
+    // the old versions), and the latest version still reads whole.
+    let run = |args: &[&str]| {
+        let out = Command::new(pipeline_bin()).arg("--json").args(args).arg("--dataset").arg(&ds_path).output().unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let versions = run(&["versions"]);
+    let last = versions.as_array().unwrap().last().unwrap().clone();
+    let cleaned = run(&["cleanup", "--older-than-days", "0"]);
+    assert!(cleaned["data_files_removed"].as_u64().unwrap() >= 1, "{cleaned}");
+    assert!(cleaned["old_versions_removed"].as_u64().unwrap() >= 1, "{cleaned}");
+    assert_eq!(ids_in_dataset(&loc), ids_in_memory(&memory));
+    let after = run(&["versions"]);
+    assert_eq!(after.as_array().unwrap().last().unwrap()["version"], last["version"]);
 }
