@@ -149,7 +149,8 @@ fn a_publish_killed_before_its_commit_leaves_the_previous_version_and_the_next_c
     // The killed publish's data files are orphans no version names; the explicit cleanup removes them (and
     // the old versions), and the latest version still reads whole.
     let run = |args: &[&str]| {
-        let out = Command::new(pipeline_bin()).arg("--json").args(args).arg("--dataset").arg(&ds_path).output().unwrap();
+        let out =
+            Command::new(pipeline_bin()).arg("--json").args(args).arg("--dataset").arg(&ds_path).output().unwrap();
         assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
         serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
     };

@@ -40,7 +40,8 @@ pub struct IndexPolicy {
 
 impl Default for IndexPolicy {
     fn default() -> Self {
-        // IVF_PQ measured best at 100k rows on this machine (docs/BENCHMARKS.md, "Lance dataset").
+        // IVF_PQ by default: the smallest index and the cheapest build; `raap-pipeline bench` measures it beside
+        // IVF_HNSW_SQ at 100k rows (docs/BENCHMARKS.md, "Lance dataset").
         Self { vector_threshold: 5_000, kind: IndexKind::IvfPq }
     }
 }
