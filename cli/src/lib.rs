@@ -19,8 +19,8 @@ pub fn init_tracing() {
     use tracing_subscriber::{EnvFilter, fmt};
     // hnsw_rs narrates every dump and load at info level, lance every dataset open (a first publish logs a
     // "loading … error" for the dataset it is about to create): keep them to warnings unless RUST_LOG asks.
-    let filter =
-        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("info,hnsw_rs=warn,anndists=warn,lance=warn"));
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new("info,hnsw_rs=warn,anndists=warn,lance=warn"));
     // A second call (tests that run several mains) is harmless.
     let _ = fmt().with_env_filter(filter).with_writer(std::io::stderr).with_target(false).try_init();
 }
