@@ -6,6 +6,11 @@ export RAAP_HOME ?= $(CURDIR)/.raap
 export RAAP_NUMPY_PYTHON ?= $(RAAP_HOME)/cache/venv-onnx/bin/python
 # The set-up's fixture venv has pyarrow: the LeRobot tests write their Parquet fixtures with it.
 export RAAP_PYARROW_PYTHON ?= $(RAAP_HOME)/cache/venv-fixtures/bin/python
+# The set-up's MCAP venv has the reference mcap reader: the daemon's tests validate its episode logs with it.
+export RAAP_MCAP_PYTHON ?= $(RAAP_HOME)/cache/venv-mcap/bin/python
+# The set-up's franka-sim venv and its offline FR3 model: the daemon's Franka tests start the simulator with them.
+export RAAP_FRANKA_SIM_PYTHON ?= $(RAAP_HOME)/cache/venv-franka-sim/bin/python
+export RAAP_FR3_MJCF ?= $(RAAP_HOME)/cache/venv-franka-sim/fr3/fr3.xml
 
 .PHONY: setup demo test build lint bench clean-home
 

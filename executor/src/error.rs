@@ -6,6 +6,9 @@ use std::path::PathBuf;
 pub enum ExecError {
     #[error("{0}")]
     Input(String),
+    /// A `StepMonitor` ended the execution (why).
+    #[error("stopped: {0}")]
+    Stopped(String),
     #[error("no grasp: {0}")]
     NoGrasp(String),
     #[error("{path}: {what}")]

@@ -350,16 +350,24 @@ fn object_motion(sim: &Sim, z0: f64) -> f64 {
     if free { sim.data.qpos()[adr + 2] - z0 } else { sim.data.qpos()[adr] }
 }
 
+/// Sees every physics step of an execution (after the step, positions current); an error ends the execution
+/// there — how a supervisor (the daemon's envelope, lease and stop button) interrupts a motion.
+pub trait StepMonitor {
+    /// `t_s`: time since the execution began; `q_cmd_rad`: the arm's position command of this step.
+    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], gripper_ctrl: f64) -> crate::error::Result<()>;
+}
+
 /// Records frames at a fixed rate.
 pub struct Recorder<'a> {
     pub renderer: Option<&'a mut Renderer>,
     pub frames: Vec<RgbdFrame>,
     next_t: f64,
+    pub monitor: Option<&'a mut dyn StepMonitor>,
 }
 
 impl<'a> Recorder<'a> {
     pub fn new(renderer: Option<&'a mut Renderer>) -> Self {
-        Recorder { renderer, frames: Vec::new(), next_t: 0.0 }
+        Recorder { renderer, frames: Vec::new(), next_t: 0.0, monitor: None }
     }
 
     fn tick(&mut self, sim: &mut Sim, t: f64, fps: f64) -> crate::error::Result<()> {
@@ -389,6 +397,9 @@ fn advance(
     // the recorded frames see the same state whether or not frames are recorded.
     sim.data.forward();
     *t += dt;
+    if let Some(m) = rec.monitor.as_deref_mut() {
+        m.on_step(sim, *t, q, grip)?;
+    }
     rec.tick(sim, *t, fps)
 }
 

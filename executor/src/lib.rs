@@ -10,6 +10,6 @@ pub mod trial;
 pub mod viz;
 
 pub use error::{ExecError, Result};
-pub use execute::{ExecOptions, Outcome, Recorder};
+pub use execute::{ExecOptions, Outcome, Recorder, StepMonitor};
 pub use raap_lift::{Affordance3d, LiftOptions};
 pub use trial::{Affordance2d, TrialOptions, TrialReport, TrialScene, ground_truth, run_trial, setup};
