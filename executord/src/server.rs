@@ -123,10 +123,16 @@ pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Runn
                     return;
                 }
             };
+            let (mode, mode_text) = match backend.fault() {
+                None => (Mode::Idle, "idle".to_string()),
+                Some(e @ crate::backend::BackendError::Reflex(_)) => (Mode::Reflex, e.to_string()),
+                Some(e @ crate::backend::BackendError::LinkLost(_)) => (Mode::LinkLost, e.to_string()),
+                Some(e) => (Mode::Stopped, format!("stopped: {e}")),
+            };
             let initial = RobotState {
                 seq: 0,
-                mode: Mode::Idle,
-                mode_text: "idle".into(),
+                mode,
+                mode_text,
                 backend: backend.kind().into(),
                 robot: backend.robot().into(),
                 joint_names: backend.joint_names(),

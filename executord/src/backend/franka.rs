@@ -13,6 +13,9 @@ use raap_lift::kinematics::{Chain, IkOptions, solve};
 use rand::SeedableRng;
 use std::collections::HashMap;
 
+/// Longest hold of the final setpoint for the arm to arrive (s).
+const SETTLE_S: f64 = 2.0;
+
 const NAMES: [&str; 7] = ["fr3_joint1", "fr3_joint2", "fr3_joint3", "fr3_joint4", "fr3_joint5", "fr3_joint6", "fr3_joint7"];
 
 /// A joint-space move: from `q0` to `q1` in `duration_s` (smoothstep in time).
@@ -33,6 +36,8 @@ pub struct FrankaBackend {
     pub joint_speed_rad_s: f64,
     /// A stop brings the commanded motion to rest over this long (s).
     pub brake_s: f64,
+    /// A move succeeded when the hand landed this close to its target (m).
+    pub tolerance_m: f64,
 }
 
 fn iso(t: &[f64; 16]) -> Isometry3<f64> {
@@ -67,6 +72,7 @@ impl FrankaBackend {
             plans: HashMap::new(),
             joint_speed_rad_s: 0.3,
             brake_s: 0.3,
+            tolerance_m: 0.005,
         };
         b.configure()?;
         Ok(b)
@@ -92,6 +98,17 @@ impl FrankaBackend {
     fn ee_at(&self, q: &[f64], flange_from_ee: &Isometry3<f64>) -> Isometry3<f64> {
         self.chain.fk(q) * flange_from_ee
     }
+}
+
+/// The hand's speed (m/s) from the measured joint velocities: the chain's Jacobian at the flange, carried to
+/// the end effector at `ee_m` (finite differences of the reported pose jitter with the sim's step timing).
+fn ee_speed(chain: &Chain, q: &[f64; 7], dq: &[f64; 7], ee_m: &Vector3<f64>) -> f64 {
+    let j = chain.jacobian(q);
+    let twist = j * nalgebra::DVector::from_column_slice(dq);
+    let v = Vector3::new(twist[0], twist[1], twist[2]);
+    let w = Vector3::new(twist[3], twist[4], twist[5]);
+    let flange = chain.fk(q).translation.vector;
+    (v + w.cross(&(ee_m - flange))).norm()
 }
 
 fn lerp7(a: &[f64; 7], b: &[f64; 7], s: f64) -> [f64; 7] {
@@ -137,13 +154,14 @@ impl Backend for FrankaBackend {
             ));
         };
         let s = self.read()?;
-        let flange_from_ee = iso(&s.F_T_EE);
         let base_from_ee = iso(&s.O_T_EE);
-        // The chain must agree with the arm's own kinematics, or its IK would put the hand elsewhere.
-        let model_err = (self.ee_at(&s.q, &flange_from_ee).translation.vector - base_from_ee.translation.vector).norm();
-        if model_err > 0.005 {
+        // The arm's end effector in the chain's flange frame, measured here: F_T_EE on an FR3 with its hand; on
+        // franka-sim, whose O_T_EE is the joint-7 frame, 0.107 m back along z. Constant for a rigid tool.
+        let flange_from_ee = self.chain.fk(&s.q).inverse() * base_from_ee;
+        if flange_from_ee.translation.vector.norm() > 0.3 {
             return Err(BackendError::Failed(format!(
-                "raap's FR3 kinematics differ from the arm's by {model_err:.4} m at the current pose"
+                "the arm's end effector is {:.3} m from raap's FR3 flange: not the same arm model",
+                flange_from_ee.translation.vector.norm()
             )));
         }
         let target = Isometry3::from_parts(Translation3::from(Vector3::from(*ee_target_m)), base_from_ee.rotation);
@@ -201,8 +219,12 @@ impl Backend for FrankaBackend {
         if off > 0.02 {
             return Err(BackendError::Unplannable(format!("plan {} starts {off:.3} rad from the arm: plan again", plan.id)));
         }
+        // From where the arm is (within 0.02 rad of the plan's start): no step in the first command.
+        let mut mv = mv;
+        mv.q0 = s.q;
         let brake_s = self.brake_s;
-        let (mut t, mut prev_cmd, mut prev_ee) = (0.0f64, mv.q0, None::<Vector3<f64>>);
+        let (mut t, mut prev_cmd) = (0.0f64, mv.q0);
+        let chain = &self.chain;
         // Braking after a stop: the commanded velocity at the stop, and the time braking began.
         let mut stop: Option<(String, [f64; 7], f64)> = None;
         let mut cmd = mv.q0;
@@ -214,11 +236,7 @@ impl Backend for FrankaBackend {
                 t += dt;
                 let ee = iso(&state.O_T_EE);
                 let p = ee.translation.vector;
-                let speed = match prev_ee {
-                    Some(q) if dt > 0.0 => (p - q).norm() / dt,
-                    _ => 0.0,
-                };
-                prev_ee = Some(p);
+                let speed = ee_speed(chain, &state.q, &state.dq, &p);
                 if let Some((_, v, t_stop)) = &stop {
                     // Decelerate linearly to rest, then end the motion where the arm is commanded.
                     let left = (1.0 - (t - t_stop) / brake_s).max(0.0);
@@ -247,7 +265,11 @@ impl Backend for FrankaBackend {
                 }
                 prev_cmd = cmd;
                 let out = JointPositions::new(cmd);
-                if t >= t_end + 0.2 { motion_finished(out) } else { out }
+                // The setpoint is held until the arm has arrived (the idle robot holds wherever it is when a
+                // motion ends), at most SETTLE_S.
+                let arrived = state.q.iter().zip(&mv.q1).all(|(a, b)| (a - b).abs() < 0.001)
+                    && state.dq.iter().all(|v| v.abs() < 0.01);
+                if t >= t_end && (arrived || t >= t_end + SETTLE_S) { motion_finished(out) } else { out }
             },
             ControllerMode::JointImpedance,
             true,
@@ -263,11 +285,19 @@ impl Backend for FrankaBackend {
         if let Some((reason, _, _)) = stop {
             return Err(BackendError::Stopped(reason));
         }
-        let s = self.read()?;
+        // Where it landed, once the joint impedance controller has settled (at most 2 s).
+        let t_settle = std::time::Instant::now();
+        let mut s = self.read()?;
+        while s.dq.iter().any(|v| v.abs() > 0.002) && t_settle.elapsed().as_secs_f64() < 2.0 {
+            s = self.read()?;
+        }
         let err = (iso(&s.O_T_EE).translation.vector - Vector3::from(mv.ee_target_m)).norm();
+        let q_err = s.q.iter().zip(&mv.q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let q_d_err = s.q_d.iter().zip(&mv.q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        tracing::info!(err_m = err, q_err_rad = q_err, q_d_err_rad = q_d_err, settle_s = t_settle.elapsed().as_secs_f64(), "landed");
         Ok(ExecEnd {
-            success: err < 0.005,
-            reason: if err < 0.005 { "reached".into() } else { format!("off target by {err:.4} m") },
+            success: err < self.tolerance_m,
+            reason: if err < self.tolerance_m { "reached".into() } else { format!("off target by {err:.4} m") },
             object_motion: err,
             unit: "m".into(),
             motion_s: t,
@@ -293,6 +323,17 @@ impl Backend for FrankaBackend {
             let _ = watch.on_cycle(&c);
         }
         Ok(())
+    }
+
+    fn fault(&mut self) -> Option<BackendError> {
+        match self.read() {
+            Ok(s) if s.robot_mode == franka::RobotMode::Reflex => {
+                let names = if s.current_errors.names().is_empty() { s.last_motion_errors.names() } else { s.current_errors.names() };
+                Some(BackendError::Reflex(names.iter().map(|n| n.to_string()).collect()))
+            }
+            Ok(_) => None,
+            Err(e) => Some(e),
+        }
     }
 
     fn recover(&mut self) -> Result<(), BackendError> {

@@ -85,6 +85,10 @@ pub trait Backend {
     fn execute(&mut self, plan: &Plan, watch: &mut dyn CycleWatch) -> Result<ExecEnd, BackendError>;
     /// Brings the arm to rest where it is and holds (after a stop); `watch` still sees the cycles.
     fn hold(&mut self, seconds: f64, watch: &mut dyn CycleWatch) -> Result<(), BackendError>;
+    /// A fault the arm is in now (a reflex left by an earlier client, a lost link), reported at start.
+    fn fault(&mut self) -> Option<BackendError> {
+        None
+    }
     /// Clears a fault so the arm can be commanded again.
     fn recover(&mut self) -> Result<(), BackendError>;
 }

@@ -19,6 +19,8 @@ use std::time::Instant;
 /// Default motion along the direction (m): past the benchmark's 0.10 m success threshold, short of the UR5e's
 /// wrist singularity when a drawer comes towards the base (the dry run flags the joint speeds there).
 pub const DEFAULT_MOTION_M: f64 = 0.15;
+/// Fastest joint speed a planned retreat commands (rad/s).
+const RETREAT_PEAK_RAD_S: f64 = 1.0;
 
 const JOINTS: [&str; 6] =
     ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
@@ -95,7 +97,14 @@ impl MujocoBackend {
     }
 
     /// Waypoints of a grasp plan and the predicted motion, timed as `execute` will run them.
-    fn waypoints(&self, ik: &mut Ik, gp: &GraspPlan, d: Vector3<f64>, o: &ExecOptions) -> (Vec<Waypoint>, Vec<[f64; 3]>, f64) {
+    /// Sets `o.release_s` for the retreat it plans.
+    fn waypoints(
+        &self,
+        ik: &mut Ik,
+        gp: &GraspPlan,
+        d: Vector3<f64>,
+        o: &mut ExecOptions,
+    ) -> (Vec<Waypoint>, Vec<[f64; 3]>, f64) {
         let mut out = Vec::new();
         let mut push = |ik: &mut Ik, phase: &str, t: f64, q: [f64; 6], qd: Vec<f64>, v: f64| {
             let ee = ik.fk(&q).pos;
@@ -155,6 +164,10 @@ impl MujocoBackend {
         let end = Vector3::from(*predicted.last().expect("non-empty"));
         let a = gp.rot * Vector3::z();
         if let Ok(q_back) = ik.solve(&q, &Pose { pos: end - a * 0.06, rot: gp.rot }, "predicted retreat") {
+            // Near the wrist singularity 6 cm can take a large joint turn: the release is slowed so that no
+            // joint is commanded faster than RETREAT_PEAK_RAD_S.
+            let max_dq = q_back.iter().zip(&q).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            o.release_s = o.release_s.max(3.0 * max_dq / RETREAT_PEAK_RAD_S);
             let rate = 1.5 / (o.release_s / 2.0);
             let qd = q_back.iter().zip(&q).map(|(a, b)| (a - b).abs() * rate).collect();
             push(ik, "retreat", t1 + o.release_s * 0.75, q_back, qd, 0.06 * rate);
@@ -300,7 +313,7 @@ impl Backend for MujocoBackend {
                 ))
             })?;
         let mut ik = Ik::new(scene.sim.model.clone()).map_err(fail)?;
-        let (waypoints, predicted, duration_s) = self.waypoints(&mut ik, &gp, direction, &opts);
+        let (waypoints, predicted, duration_s) = self.waypoints(&mut ik, &gp, direction, &mut opts);
         let plan = Plan {
             id: id.into(),
             request_id: request_id.into(),
