@@ -354,7 +354,8 @@ fn object_motion(sim: &Sim, z0: f64) -> f64 {
 /// there — how a supervisor (the daemon's envelope, lease and stop button) interrupts a motion.
 pub trait StepMonitor {
     /// `t_s`: time since the execution began; `q_cmd_rad`: the arm's position command of this step.
-    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], gripper_ctrl: f64) -> crate::error::Result<()>;
+    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], gripper_ctrl: f64)
+    -> crate::error::Result<()>;
 }
 
 /// Records frames at a fixed rate.

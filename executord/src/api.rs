@@ -91,7 +91,8 @@ async fn request_id(mut req: Request, next: Next) -> Response {
 
 async fn authorize(app: &App, need: Scope, mut req: Request, next: Next) -> Response {
     let rid = req.extensions().get::<RequestId>().cloned().unwrap_or(RequestId("req-unknown".into()));
-    let token = req.headers().get("authorization").and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
+    let token =
+        req.headers().get("authorization").and_then(|v| v.to_str().ok()).and_then(|v| v.strip_prefix("Bearer "));
     let Some(token) = token else {
         return ApiError::new(StatusCode::UNAUTHORIZED, &rid, "no bearer token (Authorization: Bearer <token>)")
             .into_response();
@@ -200,7 +201,8 @@ fn require_lease(app: &App, rid: &RequestId, who: &Principal, headers: &HeaderMa
     match lease.as_ref() {
         None => Err(ApiError::new(StatusCode::CONFLICT, rid, "no command lease: POST /v1/lease first")),
         Some(l) if Some(l.id.as_str()) != given || l.token_id != who.token_id => {
-            let mut e = ApiError::new(StatusCode::CONFLICT, rid, format!("the command lease is held by {}", l.holder()));
+            let mut e =
+                ApiError::new(StatusCode::CONFLICT, rid, format!("the command lease is held by {}", l.holder()));
             e.extra = Some(json!({"holder": l.client, "token_id": l.token_id}));
             Err(e)
         }
@@ -231,7 +233,8 @@ async fn lease_acquire(
             && !l.expired(now)
             && (l.token_id != who.token_id || l.client != client)
         {
-            let mut e = ApiError::new(StatusCode::CONFLICT, &rid, format!("the command lease is held by {}", l.holder()));
+            let mut e =
+                ApiError::new(StatusCode::CONFLICT, &rid, format!("the command lease is held by {}", l.holder()));
             e.extra = Some(json!({"holder": l.client, "token_id": l.token_id}));
             return Err(e);
         }
@@ -354,13 +357,21 @@ async fn execute(
     ))
 }
 
-async fn stop(State(app): State<App>, Extension(rid): Extension<RequestId>, Extension(who): Extension<Principal>) -> ApiResult {
+async fn stop(
+    State(app): State<App>,
+    Extension(rid): Extension<RequestId>,
+    Extension(who): Extension<Principal>,
+) -> ApiResult {
     // Anyone with a command token may stop the arm, lease or not.
     app.shared.request_stop(&format!("stop by token {} ({})", who.token_id, rid.0), false);
     Ok(Json(json!({"stopping": true, "request_id": rid.0})))
 }
 
-async fn estop(State(app): State<App>, Extension(rid): Extension<RequestId>, Extension(who): Extension<Principal>) -> ApiResult {
+async fn estop(
+    State(app): State<App>,
+    Extension(rid): Extension<RequestId>,
+    Extension(who): Extension<Principal>,
+) -> ApiResult {
     app.shared.request_stop(&format!("estop by token {} ({})", who.token_id, rid.0), true);
     let executing = app.shared.state.lock().expect("state lock").mode == Mode::Executing;
     if !executing {

@@ -55,9 +55,10 @@ impl Client {
         let mut r = BufReader::new(s);
         let mut line = String::new();
         r.read_line(&mut line)?;
-        let status: u16 = line.split_whitespace().nth(1).and_then(|c| c.parse().ok()).ok_or_else(|| {
-            std::io::Error::new(std::io::ErrorKind::InvalidData, format!("bad status line {line:?}"))
-        })?;
+        let status: u16 =
+            line.split_whitespace().nth(1).and_then(|c| c.parse().ok()).ok_or_else(|| {
+                std::io::Error::new(std::io::ErrorKind::InvalidData, format!("bad status line {line:?}"))
+            })?;
         let mut headers = Vec::new();
         loop {
             line.clear();
@@ -98,7 +99,11 @@ impl Client {
     }
 
     /// Reads the SSE state stream until `until` accepts a state or `timeout` passes; the states seen.
-    pub fn stream_states(&self, timeout: Duration, mut until: impl FnMut(&Value) -> bool) -> std::io::Result<Vec<Value>> {
+    pub fn stream_states(
+        &self,
+        timeout: Duration,
+        mut until: impl FnMut(&Value) -> bool,
+    ) -> std::io::Result<Vec<Value>> {
         let mut s = TcpStream::connect(self.addr)?;
         s.set_read_timeout(Some(Duration::from_millis(200)))?;
         s.write_all(self.head("GET", "/v1/state/stream", 0).as_bytes())?;

@@ -104,7 +104,8 @@ impl Envelope {
     pub fn load(path: &Path) -> Result<Self, EnvelopeError> {
         let text = std::fs::read_to_string(path)
             .map_err(|e| EnvelopeError::File { path: path.display().to_string(), what: e.to_string() })?;
-        Self::from_toml(&text).map_err(|e| EnvelopeError::File { path: path.display().to_string(), what: e.to_string() })
+        Self::from_toml(&text)
+            .map_err(|e| EnvelopeError::File { path: path.display().to_string(), what: e.to_string() })
     }
 
     /// The shipped default of a robot (`ur5e`, `fr3`).
@@ -129,7 +130,10 @@ impl Envelope {
         }
         for i in 0..n {
             if j.lower_rad[i] + j.margin_rad >= j.upper_rad[i] - j.margin_rad {
-                return Err(EnvelopeError::Invalid(format!("joints: {} has no range left inside the margin", j.names[i])));
+                return Err(EnvelopeError::Invalid(format!(
+                    "joints: {} has no range left inside the margin",
+                    j.names[i]
+                )));
             }
         }
         for a in 0..3 {
@@ -143,10 +147,10 @@ impl Envelope {
             ("force.max_n", self.force.max_n),
             ("deviation.max_rad", self.deviation.max_rad),
         ];
-        if let Some((name, v)) = positive.iter().find(|(_, v)| !(*v > 0.0)) {
+        if let Some((name, v)) = positive.iter().find(|(_, v)| v.is_nan() || *v <= 0.0) {
             return Err(EnvelopeError::Invalid(format!("{name} = {v}: must be > 0")));
         }
-        if !(j.margin_rad >= 0.0) {
+        if j.margin_rad.is_nan() || j.margin_rad < 0.0 {
             return Err(EnvelopeError::Invalid("joints.margin_rad must be >= 0".into()));
         }
         Ok(())
@@ -159,12 +163,12 @@ impl Envelope {
         };
         const AXES: [&str; 3] = ["x", "y", "z"];
         let w = &self.workspace;
-        for a in 0..3 {
+        for (a, axis) in AXES.iter().enumerate() {
             let p = s.ee_m[a];
             if p < w.min_m[a] {
-                push(format!("workspace.min_m[{}]", AXES[a]), p, w.min_m[a], w.min_m[a] - p, "m");
+                push(format!("workspace.min_m[{axis}]"), p, w.min_m[a], w.min_m[a] - p, "m");
             } else if p > w.max_m[a] {
-                push(format!("workspace.max_m[{}]", AXES[a]), p, w.max_m[a], p - w.max_m[a], "m");
+                push(format!("workspace.max_m[{axis}]"), p, w.max_m[a], p - w.max_m[a], "m");
             }
         }
         let j = &self.joints;
@@ -261,7 +265,9 @@ mod tests {
         let cmd = [0.0, -0.5, 1.0, -1.0, -1.5, 0.0];
         let v = all(&e, &Sample { q_cmd_rad: Some(&cmd), ..ok });
         assert_eq!(v[0].limit, "deviation.max_rad[shoulder_lift_joint]");
-        assert!(e.check_cycle(&Sample { q_cmd_rad: Some(&cmd), ..ok }, 1.5, "motion").unwrap().at == "motion t=1.500 s");
+        assert!(
+            e.check_cycle(&Sample { q_cmd_rad: Some(&cmd), ..ok }, 1.5, "motion").unwrap().at == "motion t=1.500 s"
+        );
     }
 
     #[test]

@@ -215,7 +215,9 @@ impl EpisodeLog {
         let t0 = std::time::Instant::now();
         self.w.finish().map_err(|e| self.err(e))?;
         drop(self.w);
-        let bytes = std::fs::metadata(&self.path).map_err(|e| LogError::Io { path: self.path.clone(), what: e.to_string() })?.len();
+        let bytes = std::fs::metadata(&self.path)
+            .map_err(|e| LogError::Io { path: self.path.clone(), what: e.to_string() })?
+            .len();
         Ok(LogStats {
             messages: self.messages,
             bytes,
@@ -246,7 +248,9 @@ mod tests {
         let bytes = std::fs::read(&path).unwrap();
         let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
         let names: Vec<_> = summary.schemas.values().map(|s| s.name.clone()).collect();
-        for want in ["foxglove.CompressedImage", "foxglove.FrameTransform", "foxglove.PoseInFrame", "foxglove.SceneUpdate"] {
+        for want in
+            ["foxglove.CompressedImage", "foxglove.FrameTransform", "foxglove.PoseInFrame", "foxglove.SceneUpdate"]
+        {
             assert!(names.iter().any(|n| n == want), "{want} missing from {names:?}");
         }
         assert_eq!(summary.stats.unwrap().message_count, 101);

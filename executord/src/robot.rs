@@ -16,11 +16,25 @@ use std::sync::mpsc;
 use tokio::sync::oneshot;
 
 pub enum Command {
-    Plan { id: String, request_id: String, req: PlanRequest, reply: oneshot::Sender<Result<Plan, BackendError>> },
+    Plan {
+        id: String,
+        request_id: String,
+        req: PlanRequest,
+        reply: oneshot::Sender<Result<Plan, BackendError>>,
+    },
     /// Replies when the motion has started (with the episode's MCAP path) or was refused.
-    Execute { plan: Box<Plan>, request_id: String, reply: oneshot::Sender<Result<PathBuf, BackendError>> },
-    Recover { request_id: String, reply: oneshot::Sender<Result<(), BackendError>> },
-    Camera { reply: oneshot::Sender<Result<crate::backend::CameraView, BackendError>> },
+    Execute {
+        plan: Box<Plan>,
+        request_id: String,
+        reply: oneshot::Sender<Result<PathBuf, BackendError>>,
+    },
+    Recover {
+        request_id: String,
+        reply: oneshot::Sender<Result<(), BackendError>>,
+    },
+    Camera {
+        reply: oneshot::Sender<Result<crate::backend::CameraView, BackendError>>,
+    },
 }
 
 /// Settings of the robot thread.
@@ -182,8 +196,9 @@ fn open_log(
 /// The rotation taking +x to `d` (Foxglove draws arrows and poses along +x).
 fn arrow_rotation(d: [f64; 3]) -> [f64; 4] {
     let d = nalgebra::Vector3::from(d);
-    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &d)
-        .unwrap_or_else(|| nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), std::f64::consts::PI));
+    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &d).unwrap_or_else(|| {
+        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), std::f64::consts::PI)
+    });
     [q.i, q.j, q.k, q.w]
 }
 

@@ -97,7 +97,12 @@ fn a_non_loopback_bind_needs_insecure_bind() {
         tokens: Default::default(),
         envelope: None,
         lease_period: std::time::Duration::from_secs(2),
-        robot: raap_executord::robot::RobotOptions { log_dir: std::env::temp_dir(), log_hz: 50.0, hold_s: 0.3, idle_refresh: std::time::Duration::from_millis(200) },
+        robot: raap_executord::robot::RobotOptions {
+            log_dir: std::env::temp_dir(),
+            log_hz: 50.0,
+            hold_s: 0.3,
+            idle_refresh: std::time::Duration::from_millis(200),
+        },
     };
     let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = started.clone();

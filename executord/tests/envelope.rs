@@ -56,7 +56,8 @@ fn a_plan_past_a_joint_limit_fails_dry_run_naming_the_joint() {
     c.acquire_lease("probe").unwrap();
     let p = plan(&c);
     drop(d);
-    let max_q1 = p["waypoints"].as_array().unwrap().iter().map(|w| w["q_rad"][1].as_f64().unwrap()).fold(f64::MIN, f64::max);
+    let max_q1 =
+        p["waypoints"].as_array().unwrap().iter().map(|w| w["q_rad"][1].as_f64().unwrap()).fold(f64::MIN, f64::max);
     let mut env = default_env();
     env.joints.upper_rad[1] = max_q1 - 0.02 + env.joints.margin_rad;
     let v = refused_plan(env);

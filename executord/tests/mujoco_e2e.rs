@@ -51,14 +51,26 @@ fn drawer_opens_through_the_api_and_its_episode_log_validates() {
     // The episode log: valid, every Foxglove schema, every topic written, zstd chunks.
     let path = std::path::PathBuf::from(end["episode"]["mcap"].as_str().unwrap());
     let v = mcap_check(&path, false);
-    eprintln!("{v}");
+    let bytes_total = std::fs::metadata(&path).unwrap().len();
+    let joint_states = v["per_topic"]["/joint_states"].as_u64().unwrap();
+    // Joint states are logged at 50 Hz of robot time.
+    eprintln!("{v}\nMCAP: {bytes_total} B for {:.1} s of robot time", joint_states as f64 / 50.0);
     let schemas: Vec<String> = v["schemas"].as_array().unwrap().iter().map(|s| s[0].as_str().unwrap().into()).collect();
-    for want in ["foxglove.CompressedImage", "foxglove.FrameTransform", "foxglove.PoseInFrame", "foxglove.SceneUpdate"] {
+    for want in ["foxglove.CompressedImage", "foxglove.FrameTransform", "foxglove.PoseInFrame", "foxglove.SceneUpdate"]
+    {
         assert!(schemas.iter().any(|s| s == want), "{want} not in {schemas:?}");
     }
-    for topic in ["/camera/image", "/tf", "/affordance/contact", "/affordance/grasp", "/scene", "/joint_states", "/commands",
-        "/envelope_checks", "/events"]
-    {
+    for topic in [
+        "/camera/image",
+        "/tf",
+        "/affordance/contact",
+        "/affordance/grasp",
+        "/scene",
+        "/joint_states",
+        "/commands",
+        "/envelope_checks",
+        "/events",
+    ] {
         assert!(v["per_topic"][topic].as_u64().unwrap_or(0) > 0, "{topic}: {}", v["per_topic"]);
     }
     assert_eq!(v["compression"], json!(["zstd"]));
@@ -91,13 +103,17 @@ fn a_2d_affordance_on_the_camera_frame_is_lifted_and_planned() {
         // camera_from_world = transpose of the rotation, minus the centre.
         let t = [p[0] - m[0][3], p[1] - m[1][3], p[2] - m[2][3]];
         let x: Vec<f64> = (0..3).map(|j| (0..3).map(|i| m[i][j] * t[i]).sum()).collect();
-        [k["fx"].as_f64().unwrap() * x[0] / x[2] + k["cx"].as_f64().unwrap(), k["fy"].as_f64().unwrap() * x[1] / x[2] + k["cy"].as_f64().unwrap()]
+        [
+            k["fx"].as_f64().unwrap() * x[0] / x[2] + k["cx"].as_f64().unwrap(),
+            k["fy"].as_f64().unwrap() * x[1] / x[2] + k["cy"].as_f64().unwrap(),
+        ]
     };
     let (c3, d3) = raap_executord::backend::mujoco::ground_truth_3d(TASK, SEED);
     let a = project(c3);
     let b = project([c3[0] + d3[0] * 0.1, c3[1] + d3[1] * 0.1, c3[2] + d3[2] * 0.1]);
     let n = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-    let req = json!({"source": "affordance_2d", "contact_px": a, "direction_px": [(b[0] - a[0]) / n, (b[1] - a[1]) / n]});
+    let req =
+        json!({"source": "affordance_2d", "contact_px": a, "direction_px": [(b[0] - a[0]) / n, (b[1] - a[1]) / n]});
     let r = c.post("/v1/plans", &req).unwrap();
     assert_eq!(r.status, 200, "{}", r.body);
     let p = &r.body["plan"];

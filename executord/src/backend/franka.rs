@@ -6,7 +6,9 @@
 
 use super::{Backend, BackendError, CameraView, Cycle, CycleWatch, ExecEnd, Measured};
 use crate::plan::{GraspView, Plan, PlanRequest, Waypoint};
-use franka::{ControllerMode, FrankaError, JointPositions, MoveStatus, RealtimeConfig, Robot, RobotState, motion_finished};
+use franka::{
+    ControllerMode, FrankaError, JointPositions, MoveStatus, RealtimeConfig, Robot, RobotState, motion_finished,
+};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion, Vector3};
 use raap_geometry::smoothstep;
 use raap_lift::kinematics::{Chain, IkOptions, solve};
@@ -16,7 +18,8 @@ use std::collections::HashMap;
 /// Longest hold of the final setpoint for the arm to arrive (s).
 const SETTLE_S: f64 = 2.0;
 
-const NAMES: [&str; 7] = ["fr3_joint1", "fr3_joint2", "fr3_joint3", "fr3_joint4", "fr3_joint5", "fr3_joint6", "fr3_joint7"];
+const NAMES: [&str; 7] =
+    ["fr3_joint1", "fr3_joint2", "fr3_joint3", "fr3_joint4", "fr3_joint5", "fr3_joint6", "fr3_joint7"];
 
 /// A joint-space move: from `q0` to `q1` in `duration_s` (smoothstep in time).
 #[derive(Debug, Clone)]
@@ -54,7 +57,9 @@ fn xyzw(q: &UnitQuaternion<f64>) -> [f64; 4] {
 fn net(e: FrankaError) -> BackendError {
     match e {
         FrankaError::Network(m) => BackendError::LinkLost(m),
-        FrankaError::Control(c) if c.move_status == Some(MoveStatus::ReflexAborted) || !c.last_motion_errors.names().is_empty() => {
+        FrankaError::Control(c)
+            if c.move_status == Some(MoveStatus::ReflexAborted) || !c.last_motion_errors.names().is_empty() =>
+        {
             BackendError::Reflex(c.last_motion_errors.names().iter().map(|s| s.to_string()).collect())
         }
         e => BackendError::Failed(e.to_string()),
@@ -168,7 +173,9 @@ impl Backend for FrankaBackend {
         let flange = target * flange_from_ee.inverse();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let sol = solve(&self.chain, &s.q, &flange, &IkOptions { restarts: 0, ..Default::default() }, &mut rng)
-            .ok_or_else(|| BackendError::Unplannable(format!("no IK solution near the current pose for {ee_target_m:?}")))?;
+            .ok_or_else(|| {
+                BackendError::Unplannable(format!("no IK solution near the current pose for {ee_target_m:?}"))
+            })?;
         let q1: [f64; 7] = std::array::from_fn(|i| sol.q[i]);
         let max_dq = s.q.iter().zip(&q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let duration_s = (max_dq / self.joint_speed_rad_s).max(1.0);
@@ -213,11 +220,18 @@ impl Backend for FrankaBackend {
     }
 
     fn execute(&mut self, plan: &Plan, watch: &mut dyn CycleWatch) -> Result<ExecEnd, BackendError> {
-        let mv = self.plans.get(&plan.id).cloned().ok_or_else(|| BackendError::Failed(format!("plan {} unknown", plan.id)))?;
+        let mv = self
+            .plans
+            .get(&plan.id)
+            .cloned()
+            .ok_or_else(|| BackendError::Failed(format!("plan {} unknown", plan.id)))?;
         let s = self.read()?;
         let off = s.q.iter().zip(&mv.q0).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         if off > 0.02 {
-            return Err(BackendError::Unplannable(format!("plan {} starts {off:.3} rad from the arm: plan again", plan.id)));
+            return Err(BackendError::Unplannable(format!(
+                "plan {} starts {off:.3} rad from the arm: plan again",
+                plan.id
+            )));
         }
         // From where the arm is (within 0.02 rad of the plan's start): no step in the first command.
         let mut mv = mv;
@@ -258,7 +272,8 @@ impl Backend for FrankaBackend {
                     force_n: Vector3::new(f[0], f[1], f[2]).norm(),
                 };
                 if let Err(reason) = watch.on_cycle(&c) {
-                    let v: [f64; 7] = if dt > 0.0 { std::array::from_fn(|i| (cmd[i] - prev_cmd[i]) / dt) } else { [0.0; 7] };
+                    let v: [f64; 7] =
+                        if dt > 0.0 { std::array::from_fn(|i| (cmd[i] - prev_cmd[i]) / dt) } else { [0.0; 7] };
                     cmd = prev_cmd;
                     stop = Some((reason, v, t));
                     return JointPositions::new(cmd);
@@ -294,7 +309,13 @@ impl Backend for FrankaBackend {
         let err = (iso(&s.O_T_EE).translation.vector - Vector3::from(mv.ee_target_m)).norm();
         let q_err = s.q.iter().zip(&mv.q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
         let q_d_err = s.q_d.iter().zip(&mv.q1).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
-        tracing::info!(err_m = err, q_err_rad = q_err, q_d_err_rad = q_d_err, settle_s = t_settle.elapsed().as_secs_f64(), "landed");
+        tracing::info!(
+            err_m = err,
+            q_err_rad = q_err,
+            q_d_err_rad = q_d_err,
+            settle_s = t_settle.elapsed().as_secs_f64(),
+            "landed"
+        );
         Ok(ExecEnd {
             success: err < self.tolerance_m,
             reason: if err < self.tolerance_m { "reached".into() } else { format!("off target by {err:.4} m") },
@@ -328,7 +349,11 @@ impl Backend for FrankaBackend {
     fn fault(&mut self) -> Option<BackendError> {
         match self.read() {
             Ok(s) if s.robot_mode == franka::RobotMode::Reflex => {
-                let names = if s.current_errors.names().is_empty() { s.last_motion_errors.names() } else { s.current_errors.names() };
+                let names = if s.current_errors.names().is_empty() {
+                    s.last_motion_errors.names()
+                } else {
+                    s.current_errors.names()
+                };
                 Some(BackendError::Reflex(names.iter().map(|n| n.to_string()).collect()))
             }
             Ok(_) => None,

@@ -272,17 +272,27 @@ impl Backend for MujocoBackend {
             PlanRequest::Affordance3d { contact_world_m, direction_world, .. } => {
                 let c = Vector3::from(*contact_world_m);
                 let d = Vector3::from(*direction_world);
-                if !(d.norm() > 1e-6) {
+                if d.norm().is_nan() || d.norm() <= 1e-6 {
                     return Err(BackendError::Unplannable(format!("direction {direction_world:?} is not a direction")));
                 }
                 let n = dominant_normal(&cloud, c, 0.02).ok_or_else(|| {
-                    BackendError::Unplannable(format!("no object surface within 2 cm of the contact {contact_world_m:?}"))
+                    BackendError::Unplannable(format!(
+                        "no object surface within 2 cm of the contact {contact_world_m:?}"
+                    ))
                 })?;
                 (c, n, d.normalize())
             }
             PlanRequest::Affordance2d { contact_px, direction_px, .. } => {
-                let l = lift(&depth, &scene.mask, &scene.camera, &cloud, *contact_px, *direction_px, &LiftOptions::default())
-                    .map_err(|e| BackendError::Unplannable(format!("lifting: {e}")))?;
+                let l = lift(
+                    &depth,
+                    &scene.mask,
+                    &scene.camera,
+                    &cloud,
+                    *contact_px,
+                    *direction_px,
+                    &LiftOptions::default(),
+                )
+                .map_err(|e| BackendError::Unplannable(format!("lifting: {e}")))?;
                 (Vector3::from(l.contact_world_m), Vector3::from(l.normal_world), Vector3::from(l.direction_world))
             }
             PlanRequest::EeMove { .. } => {
@@ -295,23 +305,19 @@ impl Backend for MujocoBackend {
         let grasps = sample_grasps(&cloud, contact, normal, towards_robot, &GripperSpec::default());
         let mut opts = self.opts;
         let motion_m = req.motion_m().unwrap_or(DEFAULT_MOTION_M);
-        if !(motion_m > 0.0 && motion_m <= 0.5) {
+        if motion_m.is_nan() || motion_m <= 0.0 || motion_m > 0.5 {
             return Err(BackendError::Unplannable(format!("motion_m {motion_m}: must be in (0, 0.5] m")));
         }
         opts.budget_m = motion_m;
         let q_now = scene.sim.arm_q();
         let mut planner = Planner::new(&scene.sim, q_now).map_err(fail)?;
-        let gp = grasps
-            .iter()
-            .take(60)
-            .find_map(|g| planner.plan(&scene.sim, g, &opts))
-            .ok_or_else(|| {
-                BackendError::Unplannable(format!(
-                    "{}: no collision-free reach to any of {} sampled grasps",
-                    if grasps.is_empty() { "no grasp" } else { "no grasp plan" },
-                    grasps.len()
-                ))
-            })?;
+        let gp = grasps.iter().take(60).find_map(|g| planner.plan(&scene.sim, g, &opts)).ok_or_else(|| {
+            BackendError::Unplannable(format!(
+                "{}: no collision-free reach to any of {} sampled grasps",
+                if grasps.is_empty() { "no grasp" } else { "no grasp plan" },
+                grasps.len()
+            ))
+        })?;
         let mut ik = Ik::new(scene.sim.model.clone()).map_err(fail)?;
         let (waypoints, predicted, duration_s) = self.waypoints(&mut ik, &gp, direction, &mut opts);
         let plan = Plan {
@@ -333,7 +339,8 @@ impl Backend for MujocoBackend {
     }
 
     fn execute(&mut self, plan: &Plan, watch: &mut dyn CycleWatch) -> Result<ExecEnd, BackendError> {
-        let (gp, d, opts) = self.plans.get(&plan.id).cloned().ok_or_else(|| fail(format!("plan {} unknown", plan.id)))?;
+        let (gp, d, opts) =
+            self.plans.get(&plan.id).cloned().ok_or_else(|| fail(format!("plan {} unknown", plan.id)))?;
         let sim = &mut self.scene.sim;
         let q = sim.arm_q();
         let off = q.iter().zip(&gp.q_start).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
@@ -394,6 +401,16 @@ impl Backend for MujocoBackend {
     }
 }
 
+/// The benchmark's ground-truth 3D affordance of (task, seed), as `raap-sim` defines it: the grasp point and
+/// the unit direction in which it moves at the start of the task's motion (world frame).
+pub fn ground_truth_3d(task: Task, seed: u64) -> ([f64; 3], [f64; 3]) {
+    let spec = raap_sim::SceneSpec::generate(task, seed);
+    let g = spec.object.grasp;
+    let p0 = Pose { pos: Vector3::from(g.point_m), rot: nalgebra::Rotation3::identity() };
+    let p1 = raap_sim::demo::contact_pose_at(&spec.object.articulation, &p0, 0.05).pos;
+    (g.point_m, (p1 - p0.pos).normalize().into())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,14 +420,4 @@ mod tests {
         assert!((smoothstep_rate_at(0.5) - 1.5).abs() < 1e-6);
         assert!(smoothstep_rate_at(0.0) < 1e-6);
     }
-}
-
-/// The benchmark's ground-truth 3D affordance of (task, seed), as `raap-sim` defines it: the grasp point and
-/// the unit direction in which it moves at the start of the task's motion (world frame).
-pub fn ground_truth_3d(task: Task, seed: u64) -> ([f64; 3], [f64; 3]) {
-    let spec = raap_sim::SceneSpec::generate(task, seed);
-    let g = spec.object.grasp;
-    let p0 = Pose { pos: Vector3::from(g.point_m), rot: nalgebra::Rotation3::identity() };
-    let p1 = raap_sim::demo::contact_pose_at(&spec.object.articulation, &p0, 0.05).pos;
-    (g.point_m, (p1 - p0.pos).normalize().into())
 }

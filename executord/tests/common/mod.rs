@@ -38,14 +38,21 @@ impl Daemon {
             tokens,
             envelope,
             lease_period: Duration::from_secs_f64(lease_s),
-            robot: RobotOptions { log_dir: log_dir.path().to_path_buf(), log_hz: 50.0, hold_s: 0.3, idle_refresh: Duration::from_millis(200) },
+            robot: RobotOptions {
+                log_dir: log_dir.path().to_path_buf(),
+                log_hz: 50.0,
+                hold_s: 0.3,
+                idle_refresh: Duration::from_millis(200),
+            },
         };
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
         let running = rt
             .block_on(serve(
                 opts,
                 Box::new(move || {
-                    MujocoBackend::new(TASK, SEED, speed).map(|b| Box::new(b) as Box<dyn Backend>).map_err(|e| e.to_string())
+                    MujocoBackend::new(TASK, SEED, speed)
+                        .map(|b| Box::new(b) as Box<dyn Backend>)
+                        .map_err(|e| e.to_string())
                 }),
             ))
             .expect("daemon starts");
@@ -122,11 +129,6 @@ pub fn mcap_check(path: &std::path::Path, partial: bool) -> Value {
         cmd.arg("--partial");
     }
     let out = cmd.arg(path).output().unwrap();
-    assert!(
-        out.status.success(),
-        "mcap_check {}: {}",
-        path.display(),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    assert!(out.status.success(), "mcap_check {}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap()
 }

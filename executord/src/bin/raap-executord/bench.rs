@@ -144,12 +144,21 @@ fn api_rows(requests: usize) -> anyhow::Result<Vec<Row>> {
         tokens,
         envelope: None,
         lease_period: Duration::from_secs(30),
-        robot: RobotOptions { log_dir: dir.path().to_path_buf(), log_hz: 50.0, hold_s: 0.3, idle_refresh: Duration::from_millis(200) },
+        robot: RobotOptions {
+            log_dir: dir.path().to_path_buf(),
+            log_hz: 50.0,
+            hold_s: 0.3,
+            idle_refresh: Duration::from_millis(200),
+        },
     };
     let rt = tokio::runtime::Runtime::new()?;
     let running = rt.block_on(serve(
         opts,
-        Box::new(|| MujocoBackend::new(Task::OpenDrawer, 3, 1.0).map(|b| Box::new(b) as Box<dyn Backend>).map_err(|e| e.to_string())),
+        Box::new(|| {
+            MujocoBackend::new(Task::OpenDrawer, 3, 1.0)
+                .map(|b| Box::new(b) as Box<dyn Backend>)
+                .map_err(|e| e.to_string())
+        }),
     ))?;
     let mut c = Client::new(running.addr, Some(&token));
     c.acquire_lease("bench")?;
@@ -189,7 +198,15 @@ pub fn run(a: BenchArgs, out: OutputArgs) -> anyhow::Result<()> {
     raap_cli::emit(out, &rows, |rows| {
         let mut s = String::from("| measurement | n | p50 | p99 | mean | unit |\n|---|---|---|---|---|---|\n");
         for r in rows {
-            let f = |x: f64| if x.is_nan() { "—".to_string() } else if x < 10.0 { format!("{x:.3}") } else { format!("{x:.0}") };
+            let f = |x: f64| {
+                if x.is_nan() {
+                    "—".to_string()
+                } else if x < 10.0 {
+                    format!("{x:.3}")
+                } else {
+                    format!("{x:.0}")
+                }
+            };
             s += &format!("| {} | {} | {} | {} | {} | {} |\n", r.what, r.n, f(r.p50), f(r.p99), f(r.mean), r.unit);
         }
         s

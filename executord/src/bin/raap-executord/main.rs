@@ -21,7 +21,11 @@ use std::time::Duration;
 mod bench;
 
 #[derive(Parser)]
-#[command(name = "raap-executord", version, about = "raap's executor daemon: authenticated API, safety envelope, MCAP logs")]
+#[command(
+    name = "raap-executord",
+    version,
+    about = "raap's executor daemon: authenticated API, safety envelope, MCAP logs"
+)]
 #[command(args_conflicts_with_subcommands = true)]
 struct Cli {
     #[command(flatten)]
@@ -87,6 +91,13 @@ enum Cmd {
         /// The TOML file, or `ur5e` / `fr3` for a shipped default.
         file: String,
     },
+    /// Prints the MuJoCo scene's ground-truth affordance of (task, seed) as a ready `POST /v1/plans` body.
+    GroundTruth {
+        #[arg(long, default_value = "open_drawer")]
+        task: Task,
+        #[arg(long, default_value_t = 3)]
+        seed: u64,
+    },
     /// Measures the envelope check per control cycle, MCAP writing per second of episode, and (with the
     /// MuJoCo backend) API latency of state, plan and dry-run; prints a table.
     Bench(bench::BenchArgs),
@@ -128,7 +139,7 @@ fn serve_main(a: ServeArgs) -> anyhow::Result<()> {
             tokens_path.display()
         )));
     }
-    if !(a.lease_s > 0.0) {
+    if a.lease_s.is_nan() || a.lease_s <= 0.0 {
         bail!(UsageError("--lease-s must be > 0".into()));
     }
     let envelope = a.envelope.as_ref().map(|p| Envelope::load(p)).transpose()?;
@@ -142,7 +153,9 @@ fn serve_main(a: ServeArgs) -> anyhow::Result<()> {
         BackendKind::Mujoco => {
             let (task, seed, speed) = (a.task, a.seed, a.sim_speed);
             Box::new(move || {
-                MujocoBackend::new(task, seed, speed).map(|b| Box::new(b) as Box<dyn Backend>).map_err(|e| e.to_string())
+                MujocoBackend::new(task, seed, speed)
+                    .map(|b| Box::new(b) as Box<dyn Backend>)
+                    .map_err(|e| e.to_string())
             })
         }
         BackendKind::Franka => {
@@ -198,6 +211,14 @@ fn main() -> ExitCode {
             Some(Cmd::Envelope { file }) => {
                 let e = load_envelope(&file)?;
                 emit(cli.output, &e, |e| toml::to_string_pretty(e).unwrap_or_default())
+            }
+            Some(Cmd::GroundTruth { task, seed }) => {
+                let (contact, direction) = raap_executord::backend::mujoco::ground_truth_3d(task, seed);
+                let v = serde_json::json!({"source": "affordance_3d", "task": task.instruction(),
+                                           "contact_world_m": contact, "direction_world": direction});
+                // One line, always JSON: it is a request body.
+                println!("{v}");
+                Ok(())
             }
             Some(Cmd::Bench(b)) => bench::run(b, cli.output),
         }
