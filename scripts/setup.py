@@ -149,97 +149,64 @@ def npm_package(spec: str) -> Path:
     return out / "package"
 
 
-def export_tools_python() -> Path:
-    venv = CACHE / "venv-onnx"
+def pinned_venv(name: str, what: str, tools: list[str], only_binary: bool = False,
+                extra_stamp: tuple[str, ...] = (), made: tuple[Path, ...] = (), after=None) -> Path:
+    """A venv under the cache with `tools` (pinned `dist==version`) installed and checked by their metadata.
+
+    The stamp (the pins, plus `extra_stamp`) makes a re-run instant; `made` lists files `after(py)` writes,
+    which must exist too.
+    """
+    venv = CACHE / name
     py = venv / "bin" / "python"
     stamp = venv / "raap-tools.txt"
-    if not (stamp.exists() and stamp.read_text() == "\n".join(EXPORT_TOOLS)):
-        log(f"python venv with {' '.join(EXPORT_TOOLS)}")
-        run([sys.executable, "-m", "venv", "--clear", str(venv)], "creating the ONNX export venv")
-        run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *EXPORT_TOOLS],
-            f"installing {' '.join(EXPORT_TOOLS)} from PyPI")
-        stamp.write_text("\n".join(EXPORT_TOOLS))
+    want = "\n".join([*tools, *extra_stamp])
+    if stamp.exists() and stamp.read_text() == want and py.exists() and all(m.exists() for m in made):
+        return py
+    log(f"python venv with {' '.join(tools)}")
+    run([sys.executable, "-m", "venv", "--clear", str(venv)], f"creating the {what} venv")
+    binary = ["--only-binary=:all:"] if only_binary else []
+    run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *binary, *tools],
+        f"installing {' '.join(tools)} from PyPI")
+    for spec in tools:
+        dist, version = spec.split("==")
+        dist = dist.split("[")[0]
+        res = subprocess.run([str(py), "-c", f"import importlib.metadata as m; print(m.version({dist!r}))"],
+                             capture_output=True, text=True)
+        if res.returncode != 0 or res.stdout.strip() != version:
+            raise SetupError(f"{venv}: {dist} is {res.stdout.strip() or res.stderr.strip()[-300:]}, expected {version}")
+    if after is not None:
+        after(py)
+    stamp.write_text(want)
     return py
+
+
+def export_tools_python() -> Path:
+    """The venv that exports ONNX files and checks our .npy/.pkl writers (`RAAP_NUMPY_PYTHON`)."""
+    return pinned_venv("venv-onnx", "ONNX export", EXPORT_TOOLS)
 
 
 def fixture_tools_python() -> Path:
-    """The venv the tests run for LeRobot fixtures (`RAAP_PYARROW_PYTHON`); the stamp makes re-runs instant."""
-    venv = CACHE / "venv-fixtures"
-    py = venv / "bin" / "python"
-    stamp = venv / "raap-tools.txt"
-    if stamp.exists() and stamp.read_text() == "\n".join(FIXTURE_TOOLS) and py.exists():
-        return py
-    log(f"python venv with {' '.join(FIXTURE_TOOLS)}")
-    run([sys.executable, "-m", "venv", "--clear", str(venv)], "creating the fixture venv")
-    run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--only-binary=:all:",
-         *FIXTURE_TOOLS], f"installing {' '.join(FIXTURE_TOOLS)} from PyPI")
-    for spec in FIXTURE_TOOLS:
-        name, version = spec.split("==")
-        res = subprocess.run([str(py), "-c", f"import {name}; print({name}.__version__)"], capture_output=True, text=True)
-        if res.returncode != 0 or res.stdout.strip() != version:
-            raise SetupError(f"{venv}: {name} is {res.stdout.strip() or res.stderr.strip()[-300:]}, expected {version}")
-    stamp.write_text("\n".join(FIXTURE_TOOLS))
-    return py
+    """The venv the tests run for LeRobot fixtures (`RAAP_PYARROW_PYTHON`)."""
+    return pinned_venv("venv-fixtures", "fixture", FIXTURE_TOOLS, only_binary=True)
 
 
 def analyst_tools_python() -> Path:
     """The venv of the analysts' checks (`RAAP_ANALYST_PYTHON`): pylance, lancedb, duckdb, moto."""
-    venv = CACHE / "venv-analysts"
-    py = venv / "bin" / "python"
-    stamp = venv / "raap-tools.txt"
-    if stamp.exists() and stamp.read_text() == "\n".join(ANALYST_TOOLS) and py.exists():
-        return py
-    log(f"python venv with {' '.join(ANALYST_TOOLS)}")
-    run([sys.executable, "-m", "venv", "--clear", str(venv)], "creating the analysts' venv")
-    run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--only-binary=:all:",
-         *ANALYST_TOOLS], f"installing {' '.join(ANALYST_TOOLS)} from PyPI")
-    check = "import lance, lancedb, duckdb, moto; print(lance.__version__, lancedb.__version__, duckdb.__version__)"
-    res = subprocess.run([str(py), "-c", check], capture_output=True, text=True)
-    if res.returncode != 0 or res.stdout.split() != ["14.0.2", "0.42.1", "2.0.1"]:
-        raise SetupError(f"{venv}: {res.stdout.strip() or res.stderr.strip()[-300:]}, expected pylance 14.0.2, "
-                         "lancedb 0.42.1, duckdb 2.0.1")
-    stamp.write_text("\n".join(ANALYST_TOOLS))
-    return py
+    return pinned_venv("venv-analysts", "analysts'", ANALYST_TOOLS, only_binary=True)
 
 
 def mcap_tools_python() -> Path:
-    """The venv the daemon's tests read MCAP files with (`RAAP_MCAP_PYTHON`); the stamp makes re-runs instant."""
-    venv = CACHE / "venv-mcap"
-    py = venv / "bin" / "python"
-    stamp = venv / "raap-tools.txt"
-    if stamp.exists() and stamp.read_text() == "\n".join(MCAP_TOOLS) and py.exists():
-        return py
-    log(f"python venv with {' '.join(MCAP_TOOLS)}")
-    run([sys.executable, "-m", "venv", "--clear", str(venv)], "creating the MCAP venv")
-    run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *MCAP_TOOLS],
-        f"installing {' '.join(MCAP_TOOLS)} from PyPI")
-    for spec in MCAP_TOOLS:
-        name, version = spec.split("==")
-        res = subprocess.run([str(py), "-c", f"import importlib.metadata as m; print(m.version({name!r}))"],
-                             capture_output=True, text=True)
-        if res.returncode != 0 or res.stdout.strip() != version:
-            raise SetupError(f"{venv}: {name} is {res.stdout.strip() or res.stderr.strip()[-300:]}, expected {version}")
-    stamp.write_text("\n".join(MCAP_TOOLS))
-    return py
+    """The venv the daemon's tests read MCAP files with (`RAAP_MCAP_PYTHON`)."""
+    return pinned_venv("venv-mcap", "MCAP", MCAP_TOOLS)
 
 
 def franka_sim_python() -> Path:
-    """The franka-sim venv and the offline FR3 model beside it; the stamp makes re-runs instant."""
-    venv = CACHE / "venv-franka-sim"
-    py = venv / "bin" / "python"
-    stamp = venv / "raap-tools.txt"
-    model = venv / "fr3" / "fr3.xml"
+    """The franka-sim venv and the offline FR3 model beside it (`RAAP_FRANKA_SIM_PYTHON`, `RAAP_FR3_MJCF`)."""
+    model = CACHE / "venv-franka-sim" / "fr3" / "fr3.xml"
     script = ROOT / "scripts" / "franka_fr3_mjcf.py"
-    want = "\n".join(FRANKA_SIM_TOOLS + [sha256(script)])
-    if stamp.exists() and stamp.read_text() == want and py.exists() and model.exists():
-        return py
-    log(f"python venv with {' '.join(FRANKA_SIM_TOOLS)} and its offline FR3 model")
-    run([sys.executable, "-m", "venv", "--clear", str(venv)], "creating the franka-sim venv")
-    run([str(py), "-m", "pip", "install", "-q", "--disable-pip-version-check", *FRANKA_SIM_TOOLS],
-        f"installing {' '.join(FRANKA_SIM_TOOLS)} from PyPI")
-    run([str(py), str(script), str(model)], "writing the FR3 model for franka-sim")
-    stamp.write_text(want)
-    return py
+    return pinned_venv("venv-franka-sim", "franka-sim", FRANKA_SIM_TOOLS, extra_stamp=(sha256(script),),
+                       made=(model,), after=lambda py: run([str(py), str(script), str(model)],
+                                                          "writing the FR3 model for franka-sim"))
 
 
 def produce(art: dict, tmp: Path) -> None:

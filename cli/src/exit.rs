@@ -19,6 +19,22 @@ impl std::fmt::Display for UsageError {
 
 impl std::error::Error for UsageError {}
 
+/// Ends the command with a chosen exit code (the schedulers' conventions: 65 bad input, 75 try again later),
+/// after printing `message` to stderr when it is not empty.
+#[derive(Debug)]
+pub struct ExitWith {
+    pub code: u8,
+    pub message: String,
+}
+
+impl std::fmt::Display for ExitWith {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.message)
+    }
+}
+
+impl std::error::Error for ExitWith {}
+
 /// Runs a binary's body with the shared conventions: tracing set up, the error chain printed to stderr,
 /// and the exit code chosen by the error's kind.
 pub fn run_main(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
@@ -26,6 +42,12 @@ pub fn run_main(body: impl FnOnce() -> anyhow::Result<()>) -> ExitCode {
     match body() {
         Ok(()) => ExitCode::from(EXIT_OK),
         Err(err) => {
+            if let Some(e) = err.downcast_ref::<ExitWith>() {
+                if !e.message.is_empty() {
+                    eprintln!("error: {}", e.message);
+                }
+                return ExitCode::from(e.code);
+            }
             eprintln!("error: {err:#}");
             if err.downcast_ref::<UsageError>().is_some() {
                 ExitCode::from(EXIT_USAGE)

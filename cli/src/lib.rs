@@ -9,7 +9,7 @@ mod home;
 mod output;
 mod progress;
 
-pub use exit::{EXIT_FAILURE, EXIT_OK, EXIT_USAGE, UsageError, run_main};
+pub use exit::{EXIT_FAILURE, EXIT_OK, EXIT_USAGE, ExitWith, UsageError, run_main};
 pub use home::find_raap_home;
 pub use output::{OutputArgs, emit};
 pub use progress::{bar, spinner};

@@ -259,7 +259,7 @@ mod tests {
         let qd = [0.0, 0.0, 0.0, 1.6, 0.0, 0.0];
         let v = all(&e, &Sample { qd_rad_s: Some(&qd), ..ok });
         assert_eq!(v[0].limit, "joints.max_speed_rad_s[wrist_1_joint]");
-        let v = all(&e, &Sample { ee_speed_m_s: Some(0.7), force_n: Some(100.0), ..ok });
+        let v = all(&e, &Sample { ee_speed_m_s: Some(0.7), force_n: Some(200.0), ..ok });
         let names: Vec<_> = v.iter().map(|v| v.limit.as_str()).collect();
         assert_eq!(names, ["cartesian.max_speed_m_s", "force.max_n"]);
         let cmd = [0.0, -0.5, 1.0, -1.0, -1.5, 0.0];
@@ -274,7 +274,7 @@ mod tests {
     fn inconsistent_files_are_refused() {
         let bad = UR5E_TOML.replace("margin_rad = 0.05", "margin_rad = 4.0");
         assert!(Envelope::from_toml(&bad).unwrap_err().to_string().contains("no range left"));
-        let bad = UR5E_TOML.replace("max_n = 80.0", "max_n = 0.0");
+        let bad = UR5E_TOML.replace("max_n = 150.0", "max_n = 0.0");
         assert!(Envelope::from_toml(&bad).unwrap_err().to_string().contains("force.max_n"));
         let bad = UR5E_TOML.replace("[force]", "[force]\nmax_nm = 3.0");
         assert!(Envelope::from_toml(&bad).is_err());

@@ -17,6 +17,9 @@ pub enum PipelineError {
     Mismatch { uri: String, memory: PathBuf, field: String, dataset: String, memory_value: String },
     #[error("dataset {uri}: version {version} not found (see `raap-pipeline versions --dataset {uri}`)")]
     NoSuchVersion { uri: String, version: String },
+    /// A pipeline file that cannot be used: the file, the key, and what was expected.
+    #[error("pipeline file {}: {key}: {reason}", path.display())]
+    Config { path: PathBuf, key: String, reason: String },
     #[error("{0}")]
     Usage(String),
 }

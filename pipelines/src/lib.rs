@@ -4,6 +4,7 @@
 //! the workspace builds and tests without it.
 //! - [`dataset`]: publish a memory (append what the dataset lacks, by `entry_id`; one version per publish with
 //!   the run in its transaction properties), the task table beside it, scalar and vector indices, versions.
+//! - [`run`]: scheduled, incremental, resumable ingest runs from a pipeline file (`raap-pipeline run`).
 //! - [`location`]: local paths and object-store URIs (`s3://…`) with their storage options.
 
 pub mod crash;
@@ -12,6 +13,7 @@ mod error;
 pub mod location;
 pub mod props;
 pub mod rt;
+pub mod run;
 
 pub use error::{PipelineError, Result};
 pub use location::DatasetLocation;

@@ -16,6 +16,9 @@ pub const TAG: &str = "raap.tag";
 /// The index work this version did (`created task_key_idx`, `extended embedding_idx`, ...).
 pub const INDEX_ACTION: &str = "raap.index_action";
 
+/// Input units (episodes, sequences, pickles, shards) new to the pipeline run that committed the version.
+pub const UNITS_ADDED: &str = "raap.units_added";
+
 /// A run id from the clock and the pid: unique enough for humans, sortable by time.
 pub fn new_run_id() -> String {
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();

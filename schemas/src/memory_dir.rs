@@ -42,6 +42,14 @@ pub struct MemoryManifest {
     /// Source episodes (paths or ids) that produced entries, sorted.
     pub source_episodes: BTreeSet<String>,
     pub rows: usize,
+    /// Input units (`kind:id`: an episode folder, sequence, pickle file, RLDS shard, LeRobot episode) that a
+    /// committed pipeline run finished, whether they gave entries or were rejected: the next run skips them
+    /// unread. Absent from memories no pipeline run wrote.
+    #[serde(default, skip_serializing_if = "BTreeSet::is_empty")]
+    pub ingested_inputs: BTreeSet<String>,
+    /// The pipeline run that last committed this memory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_run_id: Option<String>,
 }
 
 impl MemoryManifest {
@@ -175,6 +183,8 @@ impl MemoryWriter {
                 tasks: None,
                 source_episodes: BTreeSet::new(),
                 rows: 0,
+                ingested_inputs: BTreeSet::new(),
+                last_run_id: None,
             }
         };
         Ok(Self { root, manifest })
@@ -227,6 +237,13 @@ impl MemoryWriter {
         self.manifest.source_episodes.extend(episodes);
     }
 
+    /// Records a pipeline run's finished input units and its id (the run's watermark, committed with the
+    /// memory itself).
+    pub fn record_run(&mut self, run_id: &str, inputs: impl IntoIterator<Item = String>) {
+        self.manifest.ingested_inputs.extend(inputs);
+        self.manifest.last_run_id = Some(run_id.to_string());
+    }
+
     /// Publishes everything staged by writing `manifest.json` last, atomically.
     pub fn commit(self) -> Result<MemoryDir, SchemaError> {
         let path = self.root.join(MANIFEST_FILE);
@@ -259,6 +276,25 @@ mod tests {
         assert_eq!(m.manifest().files.len(), 2);
         assert_eq!(m.entries().unwrap().len(), 3);
         assert_ne!(m.manifest_sha256(), first_hash);
+    }
+
+    #[test]
+    fn a_run_record_round_trips_and_plain_memories_keep_their_manifest_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let meta = sample_meta(8);
+        let mut w = MemoryWriter::open(dir.path(), &meta).unwrap();
+        w.add_part(&[sample_entry(0, 8)]).unwrap();
+        let plain = w.commit().unwrap();
+        // No pipeline run: the manifest has no run keys (its bytes, hence its SHA-256, are as before).
+        let text = std::fs::read_to_string(dir.path().join(MANIFEST_FILE)).unwrap();
+        assert!(!text.contains("ingested_inputs") && !text.contains("last_run_id"), "{text}");
+        let mut w = MemoryWriter::open(dir.path(), &meta).unwrap();
+        w.record_run("run-7", ["droid-raw:a/b".to_string(), "droid-raw:c".to_string()]);
+        let m = w.commit().unwrap();
+        assert_eq!(m.manifest().last_run_id.as_deref(), Some("run-7"));
+        assert_eq!(m.manifest().ingested_inputs.len(), 2);
+        assert_ne!(m.manifest_sha256(), plain.manifest_sha256());
+        assert_eq!(MemoryDir::open(dir.path()).unwrap().manifest(), m.manifest());
     }
 
     #[test]

@@ -189,6 +189,41 @@ struct Pace<'a> {
     steps: u64,
 }
 
+/// What a wrist force/torque sensor reads (N, world frame): the net contact force on the hand and every body
+/// under it from everything else. A pinch on a held part cancels out; the part's resistance (a drawer's slide, a
+/// collision) does not.
+fn wrist_force(sim: &Sim, hand: usize) -> Vector3<f64> {
+    let bodies = sim.model.geom_bodyid();
+    let parents = sim.model.body_parentid();
+    let in_hand = |mut b: usize| loop {
+        if b == hand {
+            return true;
+        }
+        if b == 0 {
+            return false;
+        }
+        b = parents[b] as usize;
+    };
+    let mut total = Vector3::zeros();
+    for (i, c) in sim.data.contact().iter().enumerate() {
+        let (h1, h2) = (in_hand(bodies[c.geom1 as usize] as usize), in_hand(bodies[c.geom2 as usize] as usize));
+        if h1 == h2 {
+            continue;
+        }
+        let f = sim.data.contact_force(i);
+        // The contact frame's rows are the normal (from geom1 to geom2) and two tangents; the force is what
+        // geom1 exerts on geom2.
+        let fr = &c.frame;
+        let world = Vector3::new(
+            fr[0] * f[0] + fr[3] * f[1] + fr[6] * f[2],
+            fr[1] * f[0] + fr[4] * f[1] + fr[7] * f[2],
+            fr[2] * f[0] + fr[5] * f[1] + fr[8] * f[2],
+        );
+        total += if h2 { world } else { -world };
+    }
+    total
+}
+
 impl StepMonitor for Pace<'_> {
     fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd: &[f64; 6], _grip: f64) -> raap_executor::Result<()> {
         let pinch = sim.pinch();
@@ -196,7 +231,7 @@ impl StepMonitor for Pace<'_> {
         let qd: [f64; 6] = std::array::from_fn(|i| sim.data.qvel()[sim.idx.dof[i]]);
         let speed = self.prev_ee.map_or(0.0, |p| (pinch.pos - p).norm() / self.dt);
         self.prev_ee = Some(pinch.pos);
-        let f = sim.data.xfrc_applied()[self.hand];
+        let f = wrist_force(sim, self.hand);
         let c = Cycle {
             t_s: t_s + self.t_offset,
             q_rad: &q,
@@ -205,7 +240,7 @@ impl StepMonitor for Pace<'_> {
             ee_m: pinch.pos.into(),
             ee_xyzw: xyzw(&pinch.rot),
             ee_speed_m_s: speed,
-            force_n: Vector3::new(f[0], f[1], f[2]).norm(),
+            force_n: f.norm(),
         };
         self.watch.on_cycle(&c).map_err(ExecError::Stopped)?;
         // Pace: sleep while the simulation is ahead of the wall clock (checked every 5 steps, 10 ms).
@@ -374,8 +409,8 @@ impl Backend for MujocoBackend {
 
     fn hold(&mut self, seconds: f64, watch: &mut dyn CycleWatch) -> Result<(), BackendError> {
         let sim = &mut self.scene.sim;
-        // The soft grasp coupling's forces stay in `xfrc_applied` after an interrupted motion: a stopped arm
-        // must not keep pulling.
+        // No applied force may outlive an interrupted motion (the grasp is physical, through the pads'
+        // contacts; this keeps a scene that applies forces from pulling a stopped arm).
         sim.data.xfrc_applied_mut().iter_mut().for_each(|x| *x = [0.0; 6]);
         sim.data.forward();
         let q_hold = sim.arm_q();

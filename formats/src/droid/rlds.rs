@@ -267,9 +267,19 @@ pub fn read_candidates(
     dir: &Path,
     opts: &DroidOptions,
 ) -> Result<impl Iterator<Item = Result<Candidate, EpisodeError>> + use<>, FormatError> {
+    Ok(read_shard_candidates(list_shards(dir)?, opts))
+}
+
+/// One [`Candidate`] per episode record of these shards (from [`list_shards`]; a pipeline's new ones).
+pub fn read_shard_candidates(
+    shards: Vec<PathBuf>,
+    opts: &DroidOptions,
+) -> impl Iterator<Item = Result<Candidate, EpisodeError>> + use<> {
     let opts = opts.clone();
-    Ok(read_episodes(dir, opts.camera)?.map(move |ep| {
-        let (path, ep) = ep?;
+    ShardRecords::new(shards).map(move |record| {
+        let (path, bytes) = record?;
+        let ex = Example::decode_bytes(&bytes).map_err(|e| feature_error(&path, e))?;
+        let ep = decode_episode(&ex, opts.camera).map_err(|e| feature_error(&path, e))?;
         candidate_from_episode(&ep, &opts, &path)
-    }))
+    })
 }

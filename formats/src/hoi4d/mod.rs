@@ -29,5 +29,5 @@ pub use action::{ActionAnnotation, ActionEvent, ActionSchema, read_action, write
 pub use defs::{CATEGORIES, CategoryRow, Definitions, category_name};
 pub use layout::{SequenceDir, SequenceId, find_sequences};
 pub use objpose::{ObjPose, ObjPoseStyle, read_objpose, write_objpose};
-pub use reader::{Hoi4dOptions, read_candidates, read_sequence};
+pub use reader::{Hoi4dOptions, read_candidates, read_candidates_where, read_sequence};
 pub use writer::Hoi4dSequence;

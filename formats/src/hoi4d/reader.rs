@@ -89,7 +89,17 @@ pub fn read_candidates(
     root: &Path,
     opts: &Hoi4dOptions,
 ) -> Result<impl Iterator<Item = Result<Candidate, EpisodeError>> + use<>, FormatError> {
-    let seqs = find_sequences(root)?;
+    read_candidates_where(root, opts, &|_| true)
+}
+
+/// As [`read_candidates`], for the sequences `keep` accepts (a pipeline's new ones), decided before any of
+/// a sequence's files is read.
+pub fn read_candidates_where(
+    root: &Path,
+    opts: &Hoi4dOptions,
+    keep: &dyn Fn(&SequenceDir) -> bool,
+) -> Result<impl Iterator<Item = Result<Candidate, EpisodeError>> + use<>, FormatError> {
+    let seqs: Vec<SequenceDir> = find_sequences(root)?.into_iter().filter(|s| keep(s)).collect();
     let mut defs: HashMap<PathBuf, Arc<Definitions>> = HashMap::new();
     let mut jobs = Vec::with_capacity(seqs.len());
     for seq in seqs {

@@ -111,18 +111,34 @@ fn collect_pkls(dir: &Path, out: &mut Vec<PathBuf>) -> Result<(), FormatError> {
 pub fn read_candidates(
     path: &Path,
 ) -> Result<impl Iterator<Item = Result<Candidate, EpisodeError>> + use<>, FormatError> {
-    let (root, files) = if path.is_dir() {
+    read_candidates_where(path, &|_| true)
+}
+
+/// The `.pkl` files [`read_candidates`] would read under `path`, and the folder their ids are relative to.
+pub fn list_pickles(path: &Path) -> Result<(PathBuf, Vec<PathBuf>), FormatError> {
+    if path.is_dir() {
         let mut files = Vec::new();
         collect_pkls(path, &mut files)?;
         if files.is_empty() {
             return Err(FormatError::layout(path, "no `*_new.pkl` files"));
         }
-        (path.to_path_buf(), files)
+        Ok((path.to_path_buf(), files))
     } else if path.is_file() {
-        (path.parent().unwrap_or(Path::new("")).to_path_buf(), vec![path.to_path_buf()])
+        Ok((path.parent().unwrap_or(Path::new("")).to_path_buf(), vec![path.to_path_buf()]))
     } else {
-        return Err(FormatError::layout(path, "no such file or folder"));
-    };
+        Err(FormatError::layout(path, "no such file or folder"))
+    }
+}
+
+/// As [`read_candidates`], for the files `keep` accepts (given their path relative to the root, as in the
+/// episode ids), decided before a file is read.
+pub fn read_candidates_where(
+    path: &Path,
+    keep: &dyn Fn(&str) -> bool,
+) -> Result<impl Iterator<Item = Result<Candidate, EpisodeError>> + use<>, FormatError> {
+    let (root, files) = list_pickles(path)?;
+    let files: Vec<PathBuf> =
+        files.into_iter().filter(|f| keep(&f.strip_prefix(&root).unwrap_or(f).display().to_string())).collect();
     Ok(files.into_iter().flat_map(move |pkl| {
         let rel = pkl.strip_prefix(&root).unwrap_or(&pkl).display().to_string();
         let items: Vec<Result<Candidate, EpisodeError>> = match read_entries(&pkl) {

@@ -4,7 +4,8 @@
 //!
 //! The memory: `rows` entries over `tasks` equally sized tasks (so one task is 1% at 100 tasks), embeddings
 //! around 500 cluster centres (384-d, L2-normalised), 16×16 PNG crops. Queries: stored embeddings plus noise.
-//! Exact top-10 by brute force is the reference for recall@10.
+//! Exact top-10 by brute force (numpy, in the Python half, over the vectors the dataset holds) is the reference
+//! for recall@10.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -182,23 +183,12 @@ pub fn command(args: BenchArgs) -> Result<BenchReport> {
             (q, e.task_key.clone())
         })
         .collect();
-    let exact = |q: &[f32], task: Option<&str>| -> Vec<String> {
-        let mut scored: Vec<(f32, &str)> = entries
-            .iter()
-            .filter(|e| task.is_none_or(|t| e.task_key == t))
-            .map(|e| (q.iter().zip(&e.embedding).map(|(a, b)| a * b).sum::<f32>(), e.entry_id.as_str()))
-            .collect();
-        scored.sort_by(|a, b| b.0.total_cmp(&a.0));
-        scored.into_iter().take(K).map(|(_, id)| id.to_string()).collect()
-    };
-    let truth_1: Vec<Vec<String>> = queries.iter().map(|(q, t)| exact(q, Some(t))).collect();
-    let truth_all: Vec<Vec<String>> = queries.iter().map(|(q, _)| exact(q, None)).collect();
-
     let t0 = Instant::now();
     build_index(&mem, &text, &BuildOptions::default())?;
     report.index_build_s.push(("raap-index (HNSW graphs)".into(), t0.elapsed().as_secs_f64()));
     let index = Index::open(&mem)?;
-    for (label, per_task) in [("1%", true), ("100%", false)] {
+    let mut raap_runs = Vec::new();
+    for per_task in [true, false] {
         let mut times = Vec::new();
         let mut got = Vec::new();
         for (q, t) in &queries {
@@ -208,14 +198,7 @@ pub fn command(args: BenchArgs) -> Result<BenchReport> {
             times.push(t0.elapsed().as_secs_f64());
             got.push(hits.into_iter().map(|h| h.entry_id).collect::<Vec<_>>());
         }
-        let truth = if per_task { &truth_1 } else { &truth_all };
-        report.queries.push(QueryRow {
-            engine: "raap-index (in process)".into(),
-            selectivity: label.into(),
-            p50_ms: percentile_ms(times.clone(), 0.5),
-            p99_ms: percentile_ms(times, 0.99),
-            recall_at_10: recall(&got, truth),
-        });
+        raap_runs.push((got, times));
     }
 
     // pylance: builds each vector index kind on the largest dataset and runs the same queries.
@@ -236,6 +219,18 @@ pub fn command(args: BenchArgs) -> Result<BenchReport> {
     let out = Command::new(&py).arg(&script).arg(&req_path).output().with_context(|| format!("{}", py.display()))?;
     anyhow::ensure!(out.status.success(), "bench_queries.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let res: serde_json::Value = serde_json::from_slice(&out.stdout)?;
+    // The exact top-10 (brute force over the dataset's own vectors, numpy) is the reference for every engine.
+    let truth_1: Vec<Vec<String>> = serde_json::from_value(res["exact"]["1%"].clone())?;
+    let truth_all: Vec<Vec<String>> = serde_json::from_value(res["exact"]["100%"].clone())?;
+    for ((label, truth), (got, times)) in [("1%", &truth_1), ("100%", &truth_all)].into_iter().zip(raap_runs) {
+        report.queries.push(QueryRow {
+            engine: "raap-index (in process)".into(),
+            selectivity: label.into(),
+            p50_ms: percentile_ms(times.clone(), 0.5),
+            p99_ms: percentile_ms(times, 0.99),
+            recall_at_10: recall(&got, truth),
+        });
+    }
     for run in res["runs"].as_array().context("runs")? {
         let engine = run["engine"].as_str().unwrap_or("?").to_string();
         if let Some(b) = run["build_s"].as_f64() {

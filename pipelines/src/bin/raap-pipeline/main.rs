@@ -1,7 +1,7 @@
 //! `raap-pipeline`: publish a memory as a Lance dataset, list and clean its versions.
 //!
 //! Exit codes: 0 ok (also "nothing new to publish"), 1 failure (unreadable memory, a dataset that does not
-//! match the memory, storage errors), 2 usage.
+//! match the memory, storage errors), 2 usage; `run` adds 65 (bad input) and 75 (try again later).
 
 use std::path::PathBuf;
 
@@ -13,9 +13,14 @@ use raap_pipelines::{DatasetLocation, rt};
 use std::process::ExitCode;
 
 mod bench;
+mod run_cmd;
 
 #[derive(Parser)]
-#[command(name = "raap-pipeline", version, about = "The raap memory as a Lance dataset: publish, versions, cleanup")]
+#[command(
+    name = "raap-pipeline",
+    version,
+    about = "The raap memory as a Lance dataset: scheduled ingest runs, publish, versions, cleanup"
+)]
 struct Cli {
     #[command(flatten)]
     out: OutputArgs,
@@ -75,6 +80,9 @@ enum Cmd {
         #[arg(long)]
         no_index: bool,
     },
+    /// One scheduled ingest run from a pipeline file: the episodes the memory lacks → memory → index → dataset.
+    #[command(after_help = run_cmd::EXIT_HELP)]
+    Run(run_cmd::RunArgs),
     /// Every version with what it added (run id, rows, source manifest, index work, tags).
     Versions {
         #[command(flatten)]
@@ -141,6 +149,7 @@ fn main() -> ExitCode {
                     s
                 })
             }
+            Cmd::Run(args) => run_cmd::command(args),
             Cmd::Bench(args) => {
                 let report = bench::command(args)?;
                 emit(cli.out, &report, bench::render)

@@ -2,15 +2,13 @@
 //! published; pylance's filtered `nearest` with `prefilter=True` gives raap-index's top-10 on small data (both
 //! exact there), and checking out the first version gives the first memory's rows.
 
-mod support;
-
 use std::collections::{BTreeMap, BTreeSet};
 
+use crate::support::{Models, add_part, analyst_check, photo_entries};
 use raap_index::{BuildOptions, Index, TaskFilterConfig, build_index};
 use raap_pipelines::DatasetLocation;
 use raap_pipelines::dataset::{self, PublishOptions};
 use raap_schemas::MemoryDir;
-use support::{Models, add_part, analyst_check, photo_entries};
 
 #[test]
 fn pylance_lancedb_and_duckdb_read_what_raap_published() {

@@ -2,16 +2,14 @@
 //! grown (only the new rows, one new data version), refused when the models or columns disagree, and a
 //! publish killed before its commit.
 
-mod support;
-
 use std::collections::BTreeSet;
 use std::process::Command;
 
+use crate::support::{Models, add_part, photo_entries, pipeline_bin};
 use raap_models::{ImageEncoder, TextEncoder};
 use raap_pipelines::dataset::{self, PublishOptions};
 use raap_pipelines::{DatasetLocation, PipelineError, props, rt};
 use raap_schemas::{MemoryDir, ModelInfo};
-use support::{Models, add_part, photo_entries, pipeline_bin};
 
 fn ids_in_memory(root: &std::path::Path) -> BTreeSet<String> {
     MemoryDir::open(root).unwrap().entries().unwrap().into_iter().map(|e| e.entry_id).collect()

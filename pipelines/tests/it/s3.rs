@@ -1,13 +1,11 @@
 //! A dataset in a bucket: publish to `s3://…` on a local S3-compatible server (moto, from the analysts' venv)
 //! on 127.0.0.1, publish again (nothing new), and pylance opens it with the same endpoint.
 
-mod support;
-
 use std::net::{TcpListener, TcpStream};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use support::{Models, add_part, analyst_check, analyst_python, photo_entries, pipeline_bin};
+use crate::support::{Models, add_part, analyst_check, analyst_python, photo_entries, pipeline_bin};
 
 struct Server(Child);
 

@@ -1,0 +1,103 @@
+//! A source's input units, listed without reading them, and the candidates of the chosen ones.
+//!
+//! A unit is what one look at the folder names: a DROID raw episode folder (its path under the source root), an
+//! HOI4D sequence (its `ZY…/H…/…/T…` id), a RAM pickle (its path under the root), an RLDS shard (its file
+//! name), a LeRobot episode (its index). A run skips the units the memory's manifest already records, so a
+//! run with nothing new reads no episode.
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use raap_formats::droid::{DroidOptions, ExteriorCamera, load_intrinsics_json};
+use raap_formats::hoi4d::Hoi4dOptions;
+use raap_formats::{Candidate, EpisodeError, FormatError};
+
+use super::config::{SourceKind, SourceSpec};
+
+pub type Candidates = Box<dyn Iterator<Item = Result<Candidate, EpisodeError>>>;
+
+/// `kind:id`, the form the memory manifest records.
+pub fn unit_key(kind: SourceKind, id: &str) -> String {
+    format!("{}:{id}", kind.as_str())
+}
+
+fn droid_options(spec: &SourceSpec) -> Result<DroidOptions, FormatError> {
+    let intrinsics = match &spec.intrinsics {
+        Some(p) => Some(load_intrinsics_json(p)?),
+        None => None,
+    };
+    Ok(DroidOptions {
+        camera: if spec.camera.as_deref() == Some("ext2") { ExteriorCamera::Two } else { ExteriorCamera::One },
+        intrinsics,
+        ..DroidOptions::default()
+    })
+}
+
+fn hoi4d_options(spec: &SourceSpec) -> Hoi4dOptions {
+    Hoi4dOptions {
+        definitions_dir: spec.definitions.clone(),
+        camera_params_dir: spec.camera_params.clone(),
+        ..Default::default()
+    }
+}
+
+/// The id raap-ingest gives a raw episode folder: its path under the root (the folder's name when it is the root).
+fn raw_id(root: &Path, dir: &Path) -> String {
+    let id = dir.strip_prefix(root).unwrap_or(dir).display().to_string();
+    if id.is_empty() { dir.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default() } else { id }
+}
+
+/// Every unit of the source, in reading order. A missing or malformed source is one error naming its path.
+pub fn list_units(spec: &SourceSpec) -> Result<Vec<String>, FormatError> {
+    let root = spec.path.as_path();
+    Ok(match spec.kind {
+        SourceKind::DroidRaw => {
+            raap_formats::droid::raw::find_episode_dirs(root)?.iter().map(|d| raw_id(root, d)).collect()
+        }
+        SourceKind::Hoi4d => raap_formats::hoi4d::find_sequences(root)?.iter().map(|s| s.id.to_string()).collect(),
+        SourceKind::RamPkl => {
+            let (base, files) = raap_formats::ram_pkl::list_pickles(root)?;
+            files.iter().map(|f| f.strip_prefix(&base).unwrap_or(f).display().to_string()).collect()
+        }
+        SourceKind::DroidRlds => raap_formats::droid::rlds::list_shards(root)?
+            .iter()
+            .map(|p| p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+            .collect(),
+        SourceKind::Lerobot => {
+            raap_formats::lerobot::LerobotDataset::open(root)?.episode_indices().iter().map(u64::to_string).collect()
+        }
+    })
+}
+
+/// The candidates of the units in `ids` (ids from [`list_units`]), read lazily in the reader's order.
+pub fn candidates(spec: &SourceSpec, ids: HashSet<String>) -> Result<Candidates, FormatError> {
+    let root = spec.path.clone();
+    Ok(match spec.kind {
+        SourceKind::DroidRaw => {
+            let opts = droid_options(spec)?;
+            let dirs = raap_formats::droid::raw::find_episode_dirs(&root)?;
+            Box::new(dirs.into_iter().filter_map(move |dir| {
+                let id = raw_id(&root, &dir);
+                ids.contains(&id).then(|| raap_formats::droid::raw::read_episode_candidate(&dir, &id, &opts))
+            }))
+        }
+        SourceKind::Hoi4d => Box::new(raap_formats::hoi4d::read_candidates_where(&root, &hoi4d_options(spec), &|s| {
+            ids.contains(&s.id.to_string())
+        })?),
+        SourceKind::RamPkl => Box::new(raap_formats::ram_pkl::read_candidates_where(&root, &|rel| ids.contains(rel))?),
+        SourceKind::DroidRlds => {
+            let opts = droid_options(spec)?;
+            let shards: Vec<_> = raap_formats::droid::rlds::list_shards(&root)?
+                .into_iter()
+                .filter(|p| p.file_name().is_some_and(|n| ids.contains(n.to_string_lossy().as_ref())))
+                .collect();
+            Box::new(raap_formats::droid::rlds::read_shard_candidates(shards, &opts))
+        }
+        SourceKind::Lerobot => {
+            let opts = droid_options(spec)?;
+            let ds = raap_formats::lerobot::LerobotDataset::open(&root)?;
+            let chosen: Vec<u64> = ds.episode_indices().into_iter().filter(|i| ids.contains(&i.to_string())).collect();
+            Box::new(ds.into_candidates(Some(chosen), &opts))
+        }
+    })
+}
