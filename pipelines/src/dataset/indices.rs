@@ -40,9 +40,10 @@ pub struct IndexPolicy {
 
 impl Default for IndexPolicy {
     fn default() -> Self {
-        // IVF_PQ by default: the smallest index and the cheapest build; `raap-pipeline bench` measures it beside
-        // IVF_HNSW_SQ at 100k rows (docs/BENCHMARKS.md, "Lance dataset").
-        Self { vector_threshold: 5_000, kind: IndexKind::IvfPq }
+        // IVF_HNSW_SQ: at 100k rows it built 4x faster than IVF_PQ (10 s vs 40 s) and its recall@10 was 0.96
+        // (0.74 filtered to 1%) against IVF_PQ's 0.46 (0.38), at the same latency (docs/BENCHMARKS.md, "Lance
+        // dataset").
+        Self { vector_threshold: 5_000, kind: IndexKind::IvfHnswSq }
     }
 }
 

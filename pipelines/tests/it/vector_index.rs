@@ -1,6 +1,6 @@
 //! The vector index: built once the dataset passes the row threshold, extended (not rebuilt) by later
 //! publishes, and used by a filtered nearest search with prefilter. Fixture entries (not real embeddings): an
-//! IVF_PQ index needs a few hundred rows to train, more than the photo memories hold.
+//! IVF index needs a few hundred rows to train, more than the photo memories hold.
 
 use raap_pipelines::DatasetLocation;
 use raap_pipelines::dataset::{self, IndexKind, IndexPolicy, PublishOptions};
@@ -17,11 +17,17 @@ fn add(root: &std::path::Path, range: std::ops::Range<u32>) {
 
 #[test]
 fn the_vector_index_is_built_at_the_threshold_and_extended_by_later_publishes() {
+    // The default kind (IVF_HNSW_SQ, picked by the benchmark) and the other one.
+    for kind in [IndexPolicy::default().kind, IndexKind::IvfPq] {
+        built_at_the_threshold_and_extended(kind);
+    }
+}
+
+fn built_at_the_threshold_and_extended(kind: IndexKind) {
     let tmp = tempfile::tempdir().unwrap();
     let memory = tmp.path().join("memory");
     let loc = DatasetLocation::new(tmp.path().join("raap.lance").to_str().unwrap());
-    let opts =
-        PublishOptions { index: IndexPolicy { vector_threshold: 500, kind: IndexKind::IvfPq }, ..Default::default() };
+    let opts = PublishOptions { index: IndexPolicy { vector_threshold: 500, kind }, ..Default::default() };
     add(&memory, 0..300);
     let small = dataset::publish(&memory, &loc, &opts).unwrap();
     assert!(!small.index.actions.iter().any(|a| a.contains("embedding_idx")), "{:?}", small.index.actions);
