@@ -231,6 +231,12 @@ where
     if global_header {
         flags |= codec::Flags::GLOBAL_HEADER;
     }
+    if spec.gop.is_some() {
+        // Closed GOPs: libsvtav1 otherwise makes forward key frames, which are no sync samples in the MP4, so
+        // a reader's seek falls back to the file's first frame (the `ffmpeg -g N` command line gets real key
+        // frames, as LeRobot's files have).
+        flags |= codec::Flags::CLOSED_GOP;
+    }
     enc.set_flags(flags);
     let mut enc = enc.open_with(spec.dict).map_err(err)?;
     {

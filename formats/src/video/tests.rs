@@ -218,3 +218,22 @@ fn frames_by_time_in_av1_and_h264() {
     let e = write_rgb_mp4_with(&dir.path().join("odd.mp4"), &[odd], 15.0, &Mp4Options::lerobot_av1()).unwrap_err();
     assert!(e.to_string().contains("even"), "{e}");
 }
+
+#[test]
+fn lerobot_av1_files_have_a_sync_sample_every_gop() {
+    // LeRobot's readers seek into shared files; without sync samples every seek decodes from the file's start.
+    require_ffmpeg_cli();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("av1.mp4");
+    write_rgb_mp4_with(&path, &rgb_frames(320, 184, 60), 15.0, &Mp4Options::lerobot_av1()).unwrap();
+    let out = std::process::Command::new("ffprobe")
+        .args(["-v", "error", "-select_streams", "v", "-show_entries", "packet=flags", "-of", "csv"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    let keys = text.lines().filter(|l| l.contains('K')).count();
+    assert_eq!((text.lines().count(), keys), (60, 30), "{text}");
+    let f = read_rgb_frame_at(&path, 54.0 / 15.0, 0.02).unwrap();
+    assert_eq!(f.dimensions(), (320, 184));
+}
