@@ -156,7 +156,7 @@ fn main() -> ExitCode {
             }
             Cmd::Cleanup { dataset, older_than_days } => {
                 let loc = dataset.location()?;
-                if !(older_than_days >= 0.0) {
+                if older_than_days.is_nan() || older_than_days < 0.0 {
                     return Err(UsageError(format!("--older-than-days {older_than_days}: expected >= 0")).into());
                 }
                 let older = std::time::Duration::from_secs_f64(older_than_days * 86_400.0);
