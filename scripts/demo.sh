@@ -52,14 +52,7 @@ step "8/10 execute in MuJoCo: new objects (seeds 9100+), RAAP vs the RAM-style b
     --trials "${RAAP_DEMO_TRIALS:-1}" --methods raap,ram,gt --memory "$out/memory" --out "$out/exec" \
     --checkpoint-for pickup_mug="$out/memory/ckpt_pickup" --checkpoint-for pickup_bottle="$out/memory/ckpt_pickup"
 
-step "9/10 publish the memory as a Lance dataset (versions, indices) for analysts"
-"$bin/raap-pipeline" publish --memory "$out/memory" --dataset "$out/raap.lance" --tag demo
-"$bin/raap-pipeline" versions --dataset "$out/raap.lance"
-py=${RAAP_ANALYST_PYTHON:-.raap/cache/venv-analysts/bin/python}
-echo "open it from Python (docs/analysts.md):"
-echo "  $py -c \"import lance; ds = lance.dataset('$(realpath "$out/raap.lance")'); print(ds.count_rows(), ds.schema.names)\""
-
-step "10/10 a scheduled, incremental ingest run (docs/pipelines.md): only the episodes that landed since the last run"
+step "9/10 a scheduled, incremental ingest run (docs/pipelines.md): only the episodes that landed since the last run"
 # Night 1: two episodes land; the run ingests, indexes and publishes them. A second run finds nothing new.
 "$bin/raap-sim" generate --tasks open_drawer --episodes 2 --seed 500 --out "$out/night1" --layout droid-raw
 mkdir -p "$out/landing" && cp -r "$out/night1/droid_raw/." "$out/landing/"
@@ -71,6 +64,13 @@ printf 'memory = "nightly-memory"\ndataset = "nightly.lance"\nsegmenter = "salie
 "$bin/raap-sim" generate --tasks open_drawer --episodes 2 --seed 600 --out "$out/night2" --layout droid-raw
 cp -r "$out/night2/droid_raw/." "$out/landing/"
 "$bin/raap-pipeline" run "$out/nightly.toml"
+
+step "10/10 publish the memory as a Lance dataset (versions, indices) for analysts"
+"$bin/raap-pipeline" publish --memory "$out/memory" --dataset "$out/raap.lance" --tag demo
+"$bin/raap-pipeline" versions --dataset "$out/raap.lance"
+py=${RAAP_ANALYST_PYTHON:-.raap/cache/venv-analysts/bin/python}
+echo "open it from Python (docs/analysts.md):"
+echo "  $py -c \"import lance; ds = lance.dataset('$(realpath "$out/raap.lance")'); print(ds.count_rows(), ds.schema.names)\""
 
 echo
 echo "demo outputs in $out/: sim/sheet.png, query_*.png, eval/results.md, eval/k_sweep.png, exec/table.md, exec/*/trial.png"

@@ -300,9 +300,13 @@ async fn make_plan(
     Ok(Json(v))
 }
 
+fn no_plan(rid: &RequestId, id: &str) -> ApiError {
+    ApiError::new(StatusCode::NOT_FOUND, rid, format!("no plan {id}"))
+}
+
 async fn get_plan(State(app): State<App>, Extension(rid): Extension<RequestId>, Path(id): Path<String>) -> ApiResult {
     let plans = app.shared.plans.lock().expect("plans lock");
-    let p = plans.get(&id).ok_or_else(|| ApiError::new(StatusCode::NOT_FOUND, &rid, format!("no plan {id}")))?;
+    let p = plans.get(&id).ok_or_else(|| no_plan(&rid, &id))?;
     Ok(Json(json!({"plan": p, "request_id": rid.0})))
 }
 
@@ -315,7 +319,7 @@ async fn dry_run(
 ) -> ApiResult {
     require_lease(&app, &rid, &who, &headers)?;
     let mut plans = app.shared.plans.lock().expect("plans lock");
-    let p = plans.get_mut(&id).ok_or_else(|| ApiError::new(StatusCode::NOT_FOUND, &rid, format!("no plan {id}")))?;
+    let p = plans.get_mut(&id).ok_or_else(|| no_plan(&rid, &id))?;
     let d = p.dry_run(&app.shared.envelope);
     tracing::info!(request_id = %rid.0, plan = %id, passed = d.passed, violations = d.violations.len(), "dry run");
     p.dry_run = Some(d.clone());
@@ -332,7 +336,7 @@ async fn execute(
 ) -> Result<(StatusCode, Json<Value>), ApiError> {
     require_lease(&app, &rid, &who, &headers)?;
     let plan = app.shared.plans.lock().expect("plans lock").get(&id).cloned();
-    let plan = plan.ok_or_else(|| ApiError::new(StatusCode::NOT_FOUND, &rid, format!("no plan {id}")))?;
+    let plan = plan.ok_or_else(|| no_plan(&rid, &id))?;
     match &plan.dry_run {
         None => {
             return Err(ApiError::new(StatusCode::CONFLICT, &rid, format!("plan {id} has not been dry-run")));

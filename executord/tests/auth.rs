@@ -92,7 +92,9 @@ fn token_add_stores_hashes_and_prints_the_token_once() {
 fn a_non_loopback_bind_needs_insecure_bind() {
     let rt = tokio::runtime::Runtime::new().unwrap();
     let opts = raap_executord::ServeOptions {
-        bind: "0.0.0.0:0".parse().unwrap(),
+        // A non-loopback address that is no interface here (RFC 5737 TEST-NET-1): refused before any bind,
+        // and even a broken check could not listen beyond 127.0.0.1 with it.
+        bind: "192.0.2.1:0".parse().unwrap(),
         insecure_bind: false,
         tokens: Default::default(),
         envelope: None,

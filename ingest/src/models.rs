@@ -7,7 +7,8 @@ use raap_models::{BertTextEncoder, ModelError, ModelsConfig, OnnxImageEncoder, O
 use crate::pipeline::Models;
 
 /// The segmenter for frames without a dataset mask.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum SegmenterChoice {
     /// ISNet (DIS), 1024²: accurate, ~4–12 s per frame on 2 cores.
     Isnet,

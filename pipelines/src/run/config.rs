@@ -18,6 +18,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use raap_ingest::SegmenterChoice;
+
 use crate::error::{PipelineError, Result};
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, serde::Serialize)]
@@ -46,6 +48,14 @@ impl SourceKind {
     }
 }
 
+/// DROID's exterior camera whose image and extrinsics a source uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Camera {
+    Ext1,
+    Ext2,
+}
+
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct SourceSpec {
@@ -54,7 +64,7 @@ pub struct SourceSpec {
     /// DROID kinds: intrinsics JSON of the exterior camera.
     pub intrinsics: Option<PathBuf>,
     /// DROID kinds: `ext1` (default) or `ext2`.
-    pub camera: Option<String>,
+    pub camera: Option<Camera>,
     /// HOI4D: `definitions/` and `camera_params/` folders (default: found beside the data).
     pub definitions: Option<PathBuf>,
     pub camera_params: Option<PathBuf>,
@@ -67,12 +77,19 @@ pub struct PipelineFile {
     pub dataset: String,
     pub endpoint: Option<String>,
     pub models: Option<PathBuf>,
-    pub segmenter: Option<String>,
+    pub segmenter: Option<SegmenterChoice>,
     #[serde(default)]
     pub sources: Vec<SourceSpec>,
     /// Where the file was read from (relative paths resolve against its folder).
     #[serde(skip)]
     pub path: PathBuf,
+}
+
+/// `line N (`that line`)`: where a TOML error is, with the key it is on.
+fn line_of(text: &str, byte: usize) -> String {
+    let start = text[..byte.min(text.len())].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("").trim();
+    format!("line {} (`{line}`)", text[..start].matches('\n').count() + 1)
 }
 
 impl PipelineFile {
@@ -85,10 +102,7 @@ impl PipelineFile {
         })?;
         let mut file: PipelineFile = toml::from_str(&text).map_err(|e| PipelineError::Config {
             path: path.to_path_buf(),
-            key: e
-                .span()
-                .map(|s| format!("line {}", text[..s.start.min(text.len())].matches('\n').count() + 1))
-                .unwrap_or_else(|| "(file)".into()),
+            key: e.span().map(|s| line_of(&text, s.start)).unwrap_or_else(|| "(file)".into()),
             reason: e.message().to_string(),
         })?;
         file.path = path.to_path_buf();
@@ -108,11 +122,6 @@ impl PipelineFile {
             self.dataset = abs(Path::new(&self.dataset)).display().to_string();
         }
         self.models = self.models.as_deref().map(abs);
-        if let Some(s) = &self.segmenter
-            && !["isnet", "saliency"].contains(&s.as_str())
-        {
-            return Err(self.bad("segmenter".into(), format!("{s:?}: expected \"isnet\" or \"saliency\"")));
-        }
         if self.sources.is_empty() {
             return Err(self.bad("sources".into(), "no [[sources]] table: nothing to ingest"));
         }
@@ -127,11 +136,6 @@ impl PipelineFile {
                     format!("sources[{i}].intrinsics/camera"),
                     format!("only for DROID kinds, not {}", s.kind.as_str()),
                 ));
-            }
-            if let Some(c) = &s.camera
-                && !["ext1", "ext2"].contains(&c.as_str())
-            {
-                errors.push((format!("sources[{i}].camera"), format!("{c:?}: expected \"ext1\" or \"ext2\"")));
             }
             if s.kind != SourceKind::Hoi4d && (s.definitions.is_some() || s.camera_params.is_some()) {
                 errors.push((format!("sources[{i}].definitions/camera_params"), "only for kind \"hoi4d\"".into()));

@@ -12,7 +12,7 @@ use raap_formats::droid::{DroidOptions, ExteriorCamera, load_intrinsics_json};
 use raap_formats::hoi4d::Hoi4dOptions;
 use raap_formats::{Candidate, EpisodeError, FormatError};
 
-use super::config::{SourceKind, SourceSpec};
+use super::config::{Camera, SourceKind, SourceSpec};
 
 pub type Candidates = Box<dyn Iterator<Item = Result<Candidate, EpisodeError>>>;
 
@@ -27,7 +27,10 @@ fn droid_options(spec: &SourceSpec) -> Result<DroidOptions, FormatError> {
         None => None,
     };
     Ok(DroidOptions {
-        camera: if spec.camera.as_deref() == Some("ext2") { ExteriorCamera::Two } else { ExteriorCamera::One },
+        camera: match spec.camera {
+            Some(Camera::Ext2) => ExteriorCamera::Two,
+            Some(Camera::Ext1) | None => ExteriorCamera::One,
+        },
         intrinsics,
         ..DroidOptions::default()
     })

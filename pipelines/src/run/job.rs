@@ -17,7 +17,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use raap_ingest::{IngestOptions, SegmenterChoice, load_models};
+use raap_ingest::{IngestOptions, load_models};
 use raap_schemas::memory_dir::MANIFEST_FILE;
 use raap_schemas::{MemoryDir, MemoryWriter};
 use serde::Serialize;
@@ -109,29 +109,38 @@ fn other(what: &str) -> impl FnOnce(String) -> RunError + '_ {
     move |e| RunError::Other(format!("{what}: {e}"))
 }
 
-/// Whether the dataset holds every row and task of the memory (the dataset grows only from this memory, by
-/// id, so equal counts mean equal contents). Reads no data file.
-async fn dataset_current(loc: &DatasetLocation, memory: &MemoryDir) -> Result<bool> {
-    let Some(ds) = dataset::open_if_exists(loc).await? else { return Ok(memory.manifest().rows == 0) };
-    let rows = ds.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))?;
-    if rows != memory.manifest().rows {
-        return Ok(false);
-    }
-    let want_tasks = memory.manifest().tasks.as_ref().map_or(0, |t| t.rows);
-    let tasks = match dataset::open_if_exists(&loc.tasks()).await? {
-        Some(t) => t.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))?,
-        None => 0,
+/// The dataset as a run sees it, from one open: its latest version, whether it holds every row and task of
+/// the memory (it grows only from this memory, by id, so equal counts mean equal contents; no data file is
+/// read), and whether `run_id` committed one of its versions.
+struct DatasetState {
+    version: Option<u64>,
+    current: bool,
+    has_run: bool,
+}
+
+async fn dataset_state(
+    loc: &DatasetLocation,
+    memory: Option<&MemoryDir>,
+    run_id: Option<&str>,
+) -> Result<DatasetState> {
+    let rows = memory.map_or(0, |m| m.manifest().rows);
+    let Some(ds) = dataset::open_if_exists(loc).await? else {
+        return Ok(DatasetState { version: None, current: memory.is_some() && rows == 0, has_run: false });
     };
-    Ok(tasks == want_tasks)
-}
-
-async fn run_committed(loc: &DatasetLocation, run_id: &str) -> Result<bool> {
-    let Some(ds) = dataset::open_if_exists(loc).await? else { return Ok(false) };
-    Ok(dataset::versions(&ds).await?.iter().any(|v| v.run_id() == Some(run_id)))
-}
-
-async fn latest_version(loc: &DatasetLocation) -> Result<Option<u64>> {
-    Ok(dataset::open_if_exists(loc).await?.map(|d| d.version().version))
+    let mut current = memory.is_some() && ds.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))? == rows;
+    if current {
+        let want_tasks = memory.and_then(|m| m.manifest().tasks.as_ref()).map_or(0, |t| t.rows);
+        let tasks = match dataset::open_if_exists(&loc.tasks()).await? {
+            Some(t) => t.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))?,
+            None => 0,
+        };
+        current = tasks == want_tasks;
+    }
+    let has_run = match run_id {
+        Some(id) => dataset::versions(&ds).await?.iter().any(|v| v.run_id() == Some(id)),
+        None => false,
+    };
+    Ok(DatasetState { version: Some(ds.version().version), current, has_run })
 }
 
 fn open_memory(path: &Path) -> Result<Option<MemoryDir>> {
@@ -166,24 +175,22 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
     let done: HashSet<String> =
         before.as_ref().map(|m| m.manifest().ingested_inputs.iter().cloned().collect()).unwrap_or_default();
 
-    if opts.run_id.is_some() {
-        let recorded = before.as_ref().is_some_and(|m| m.manifest().last_run_id.as_deref() == Some(&run_id));
-        let current = match &before {
-            Some(m) => crate::rt::block_on(dataset_current(&loc, m))?,
-            None => false,
-        };
-        if (recorded && current) || crate::rt::block_on(run_committed(&loc, &run_id))? {
+    if let Some(id) = opts.run_id.as_deref() {
+        let recorded = before.as_ref().is_some_and(|m| m.manifest().last_run_id.as_deref() == Some(id));
+        let state = crate::rt::block_on(dataset_state(&loc, before.as_ref(), Some(id)))?;
+        if (recorded && state.current) || state.has_run {
             summary.outcome = Outcome::AlreadyCommitted;
             summary.memory_rows = before.as_ref().map_or(0, |m| m.manifest().rows);
-            summary.dataset_version = crate::rt::block_on(latest_version(&loc))?;
+            summary.dataset_version = state.version;
             summary.seconds = t0.elapsed().as_secs_f64();
             return Ok(summary);
         }
     }
 
     // Discovery: names only, no episode read.
-    let mut plan: Vec<(&SourceSpec, HashSet<String>)> = Vec::new();
-    for spec in &file.sources {
+    // (index into `summary.sources`, the source, its new units)
+    let mut plan: Vec<(usize, &SourceSpec, HashSet<String>)> = Vec::new();
+    for (i, spec) in file.sources.iter().enumerate() {
         let mut s = SourceRun {
             kind: spec.kind.as_str(),
             path: spec.path.display().to_string(),
@@ -199,7 +206,7 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
                     units.into_iter().filter(|u| !done.contains(&unit_key(spec.kind, u))).collect();
                 s.new_units = new.len();
                 if !new.is_empty() {
-                    plan.push((spec, new));
+                    plan.push((i, spec, new));
                 }
             }
             Err(e) => {
@@ -210,18 +217,17 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
         }
         summary.sources.push(s);
     }
-    summary.new_episodes = plan.iter().map(|(_, n)| n.len()).sum();
+    summary.new_episodes = plan.iter().map(|(_, _, n)| n.len()).sum();
 
+    // Loaded only when there is something to ingest; the index reuses its text encoder.
+    let mut models = None;
     if !plan.is_empty() {
-        let segmenter = match file.segmenter.as_deref() {
-            Some("isnet") => Some(SegmenterChoice::Isnet),
-            Some("saliency") => Some(SegmenterChoice::Saliency),
-            _ => None,
-        };
-        let models =
-            load_models(file.models.as_deref(), segmenter).map_err(|e| other("loading the models")(e.to_string()))?;
+        let models = &*models.insert(
+            load_models(file.models.as_deref(), file.segmenter)
+                .map_err(|e| other("loading the models")(e.to_string()))?,
+        );
         let mut finished = Vec::new();
-        for (spec, new) in plan {
+        for (i, spec, new) in plan {
             let keys: Vec<String> = new.iter().map(|u| unit_key(spec.kind, u)).collect();
             let total = new.len() as u64;
             let cands = candidates(spec, new).map_err(|e| other("reading the source")(e.to_string()))?;
@@ -235,16 +241,14 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
                 input_label: spec.path.display().to_string(),
                 ..IngestOptions::default()
             };
-            let s = raap_ingest::ingest(cands, Some(total), &models, &file.memory, &iopts)
+            let s = raap_ingest::ingest(cands, Some(total), models, &file.memory, &iopts)
                 .map_err(|e| other("ingest")(e.to_string()))?;
             crash::point("run.after_ingest");
             summary.entries += s.entries_written;
             for (k, n) in &s.rejected_by_reason {
                 *summary.rejects.entry(k.clone()).or_default() += n;
             }
-            if let Some(src) = summary.sources.iter_mut().find(|r| r.path == spec.path.display().to_string()) {
-                src.entries += s.entries_written;
-            }
+            summary.sources[i].entries += s.entries_written;
             if opts.stop.load(Ordering::SeqCst) {
                 summary.outcome = Outcome::Stopped;
                 summary.memory_rows = s.memory_rows;
@@ -272,14 +276,23 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
     let index_current =
         raap_index::read_header(&file.memory).is_ok_and(|h| h.memory_manifest_sha256 == memory.manifest_sha256());
     if !index_current {
-        let cfg = raap_models::ModelsConfig::load(file.models.as_deref())
-            .map_err(|e| other("loading the models")(e.to_string()))?;
-        let text =
-            raap_models::BertTextEncoder::new(cfg.text).map_err(|e| other("loading the text model")(e.to_string()))?;
-        raap_index::build_index(&file.memory, &text, &raap_index::BuildOptions::default())
+        let loaded;
+        let text: &dyn raap_models::TextEncoder = match &models {
+            Some(m) => m.text.as_ref(),
+            None => {
+                let cfg = raap_models::ModelsConfig::load(file.models.as_deref())
+                    .map_err(|e| other("loading the models")(e.to_string()))?;
+                loaded = raap_models::BertTextEncoder::new(cfg.text)
+                    .map_err(|e| other("loading the text model")(e.to_string()))?;
+                &loaded
+            }
+        };
+        raap_index::build_index(&file.memory, text, &raap_index::BuildOptions::default())
             .map_err(|e| other("growing the index")(e.to_string()))?;
     }
-    if !crate::rt::block_on(dataset_current(&loc, &memory))? {
+    let state = crate::rt::block_on(dataset_state(&loc, Some(&memory), None))?;
+    summary.dataset_version = state.version;
+    if !state.current {
         let mut properties = std::collections::HashMap::new();
         properties.insert(props::UNITS_ADDED.to_string(), summary.new_episodes.to_string());
         let p = dataset::publish(
@@ -291,8 +304,8 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
             // A crashed run's entries, published now.
             summary.outcome = Outcome::Committed;
         }
+        summary.dataset_version = Some(p.latest_version);
     }
-    summary.dataset_version = crate::rt::block_on(latest_version(&loc))?;
     summary.seconds = t0.elapsed().as_secs_f64();
     Ok(summary)
 }
