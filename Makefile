@@ -13,6 +13,8 @@ export RAAP_MCAP_PYTHON ?= $(RAAP_HOME)/cache/venv-mcap/bin/python
 # The set-up's franka-sim venv and its offline FR3 model: the daemon's Franka tests start the simulator with them.
 export RAAP_FRANKA_SIM_PYTHON ?= $(RAAP_HOME)/cache/venv-franka-sim/bin/python
 export RAAP_FR3_MJCF ?= $(RAAP_HOME)/cache/venv-franka-sim/fr3/fr3.xml
+# The set-up's Ray venv: the pipelines' scale-out tests start a real local Ray cluster with it.
+export RAAP_RAY_PYTHON ?= $(RAAP_HOME)/cache/venv-ray/bin/python
 
 .PHONY: setup demo test build lint bench clean-home
 

@@ -70,6 +70,16 @@ pub fn merge_rejects(
     set.into_iter().collect()
 }
 
+/// Adds `new` to the rejects file of the memory at `root` (a scale-out shard's rejects, at its commit): old
+/// records of the same candidates are replaced.
+pub fn append_rejects(root: &Path, new: &[RejectRecord]) -> std::io::Result<()> {
+    if new.is_empty() {
+        return Ok(());
+    }
+    let touched: HashSet<(String, String)> = new.iter().map(RejectRecord::key).collect();
+    write_rejects(root, &merge_rejects(read_rejects(root)?, &touched, new))
+}
+
 fn write_rejects(root: &Path, records: &[RejectRecord]) -> std::io::Result<()> {
     write_atomic(&root.join(REJECTS_FILE), |f| {
         let mut w = std::io::BufWriter::new(f);

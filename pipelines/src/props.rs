@@ -16,6 +16,9 @@ pub const TAG: &str = "raap.tag";
 /// The index work this version did (`created task_key_idx`, `extended embedding_idx`, ...).
 pub const INDEX_ACTION: &str = "raap.index_action";
 
+/// The scale-out plan that created the dataset (empty, so that its shards could append against its schema).
+pub const CREATED_BY_PLAN: &str = "raap.created_by_plan";
+
 /// Input units (episodes, sequences, pickles, shards) new to the pipeline run that committed the version.
 pub const UNITS_ADDED: &str = "raap.units_added";
 

@@ -12,7 +12,9 @@ use std::sync::Arc;
 use arrow::array::RecordBatch;
 use arrow::datatypes::Schema;
 use lance::Dataset;
+use lance::dataset::transaction::{Operation, Transaction};
 use lance::dataset::{CommitBuilder, InsertBuilder, WriteDestination, WriteMode, WriteParams};
+use lance_table::format::Fragment;
 use raap_schemas::{MemoryDir, MemoryEntry, entries_to_batch};
 use serde::Serialize;
 
@@ -92,9 +94,55 @@ pub async fn publish_async(memory: &Path, loc: &DatasetLocation, opts: &PublishO
     }
     bar.finish_and_clear();
 
+    let properties = version_properties(&dir, memory, &run_id, added, opts);
+    let ds = match (existing, batches.is_empty()) {
+        (existing, true) => existing,
+        (existing, false) => {
+            let batches = with_manifest_metadata(batches, dir.manifest_sha256());
+            Some(commit_rows(loc, existing, batches, properties.clone(), "publish").await?)
+        }
+    };
+    finish(&dir, memory, loc, ds, opts, &properties, run_id, added, t0).await
+}
+
+/// Commits data files that scale-out shards wrote ([`super::write_fragments`]) as one version of the dataset
+/// (which must exist), carrying `added` as its row count; then tasks and indices as [`publish`] does.
+pub async fn commit_fragments(
+    memory: &Path,
+    loc: &DatasetLocation,
+    fragments: Vec<Fragment>,
+    opts: &PublishOptions,
+) -> Result<PublishReport> {
+    let t0 = std::time::Instant::now();
+    let dir = MemoryDir::open(memory).map_err(PipelineError::memory(memory))?;
+    let run_id = opts.run_id.clone().unwrap_or_else(props::new_run_id);
+    let ds = super::open(loc, None).await?;
+    check_compatible(&ds, memory, &dir.manifest().meta())?;
+    let added: usize = fragments.iter().map(|f| f.physical_rows.unwrap_or(0)).sum();
+    let properties = version_properties(&dir, memory, &run_id, added, opts);
+    let ds = if fragments.is_empty() {
+        ds
+    } else {
+        let mut txn = Transaction::new(ds.version().version, Operation::Append { fragments }, None);
+        txn.transaction_properties = Some(Arc::new(properties.clone()));
+        crash::point("commit.before_lance");
+        let ds = commit_transaction(loc, WriteDestination::Dataset(Arc::new(ds)), txn).await?;
+        crash::point("commit.after_lance");
+        ds
+    };
+    finish(&dir, memory, loc, Some(ds), opts, &properties, run_id, added, t0).await
+}
+
+fn version_properties(
+    dir: &MemoryDir,
+    memory: &Path,
+    run_id: &str,
+    added: usize,
+    opts: &PublishOptions,
+) -> HashMap<String, String> {
     let mut properties = opts.properties.clone();
     properties.extend([
-        (props::RUN_ID.to_string(), run_id.clone()),
+        (props::RUN_ID.to_string(), run_id.to_string()),
         (props::KIND.to_string(), "publish".to_string()),
         (props::MEMORY_MANIFEST.to_string(), dir.manifest_sha256().to_string()),
         (props::ROWS_ADDED.to_string(), added.to_string()),
@@ -103,19 +151,28 @@ pub async fn publish_async(memory: &Path, loc: &DatasetLocation, opts: &PublishO
     if let Some(tag) = &opts.tag {
         properties.insert(props::TAG.to_string(), tag.clone());
     }
+    properties
+}
 
-    let mut ds = match (existing, batches.is_empty()) {
-        (existing, true) => existing,
-        (existing, false) => {
-            let batches = with_manifest_metadata(batches, dir.manifest_sha256());
-            Some(commit_rows(loc, existing, batches, properties.clone(), "publish").await?)
-        }
-    };
+/// After the rows' version: the tag, the task rows, the indices, and the report.
+#[allow(clippy::too_many_arguments)]
+async fn finish(
+    dir: &MemoryDir,
+    memory: &Path,
+    loc: &DatasetLocation,
+    mut ds: Option<Dataset>,
+    opts: &PublishOptions,
+    properties: &HashMap<String, String>,
+    run_id: String,
+    added: usize,
+    t0: std::time::Instant,
+) -> Result<PublishReport> {
+    let meta = dir.manifest().meta();
     let version = (added > 0).then(|| ds.as_ref().map(|d| d.version().version)).flatten();
     if let (Some(tag), Some(v), Some(d)) = (&opts.tag, version, &ds) {
         d.tags().create(tag, v).await.map_err(PipelineError::lance(&loc.uri))?;
     }
-    let tasks_added = tasks::publish_tasks(&dir, memory, &loc.tasks(), &properties).await?;
+    let tasks_added = tasks::publish_tasks(dir, memory, &loc.tasks(), properties).await?;
     let index = match (&mut ds, opts.no_index) {
         (Some(d), false) => ensure_indices(d, &opts.index, meta.embedding_model.dim, &run_id, added > 0).await?,
         _ => IndexReport::default(),
@@ -158,14 +215,7 @@ pub(crate) async fn commit_rows(
     step: &str,
 ) -> Result<Dataset> {
     let mode = if existing.is_some() { WriteMode::Append } else { WriteMode::Create };
-    let params = WriteParams {
-        mode,
-        data_storage_version: Some(FILE_FORMAT),
-        store_params: loc.store_params(),
-        // Old versions go only when someone runs `raap-pipeline cleanup`.
-        skip_auto_cleanup: true,
-        ..Default::default()
-    };
+    let params = write_params(loc, mode);
     let dest = match existing {
         Some(ds) => WriteDestination::Dataset(Arc::new(ds)),
         None => WriteDestination::Uri(&loc.uri),
@@ -177,11 +227,27 @@ pub(crate) async fn commit_rows(
         .map_err(PipelineError::lance(&loc.uri))?;
     crash::point(&format!("{step}.before_commit"));
     txn.transaction_properties = Some(Arc::new(properties));
+    let ds = commit_transaction(loc, dest, txn).await?;
+    crash::point(&format!("{step}.after_commit"));
+    Ok(ds)
+}
+
+pub(crate) fn write_params(loc: &DatasetLocation, mode: WriteMode) -> WriteParams {
+    WriteParams {
+        mode,
+        data_storage_version: Some(FILE_FORMAT),
+        store_params: loc.store_params(),
+        // Old versions go only when someone runs `raap-pipeline cleanup`.
+        skip_auto_cleanup: true,
+        ..Default::default()
+    }
+}
+
+async fn commit_transaction(loc: &DatasetLocation, dest: WriteDestination<'_>, txn: Transaction) -> Result<Dataset> {
+    // Old versions go only when someone runs `raap-pipeline cleanup`.
     let mut commit = CommitBuilder::new(dest).with_skip_auto_cleanup(true);
     if let Some(p) = loc.store_params() {
         commit = commit.with_store_params(p);
     }
-    let ds = commit.execute(txn).await.map_err(PipelineError::lance(&loc.uri))?;
-    crash::point(&format!("{step}.after_commit"));
-    Ok(ds)
+    commit.execute(txn).await.map_err(PipelineError::lance(&loc.uri))
 }

@@ -12,7 +12,9 @@ use raap_formats::droid::{DroidOptions, ExteriorCamera, load_intrinsics_json};
 use raap_formats::hoi4d::Hoi4dOptions;
 use raap_formats::{Candidate, EpisodeError, FormatError};
 
-use super::config::{Camera, SourceKind, SourceSpec};
+use serde::Serialize;
+
+use super::config::{Camera, PipelineFile, SourceKind, SourceSpec};
 
 pub type Candidates = Box<dyn Iterator<Item = Result<Candidate, EpisodeError>>>;
 
@@ -103,4 +105,58 @@ pub fn candidates(spec: &SourceSpec, ids: HashSet<String>) -> Result<Candidates,
             Box::new(ds.into_candidates(Some(chosen), &opts))
         }
     })
+}
+
+/// One source's part of the run.
+#[derive(Debug, Clone, Serialize)]
+pub struct SourceRun {
+    pub kind: &'static str,
+    pub path: String,
+    pub units: usize,
+    pub new_units: usize,
+    pub entries: usize,
+    /// Why the source could not be listed (missing folder, no episodes); the other sources go on.
+    pub error: Option<String>,
+}
+
+/// What discovery found: every source's counts, and the new units of each source that has some.
+pub struct NewUnits {
+    pub sources: Vec<SourceRun>,
+    /// (index into the pipeline's sources, its new unit ids in reading order)
+    pub new: Vec<(usize, Vec<String>)>,
+    /// Sources that could not be listed (each named in its `SourceRun::error`).
+    pub unlisted: usize,
+}
+
+/// The units of every source that `done` (the memory manifest's `kind:id` keys) does not hold. Names only:
+/// no episode is read. A source that cannot be listed is logged and counted; the others go on.
+pub fn new_units(file: &PipelineFile, done: &HashSet<String>) -> NewUnits {
+    let mut found = NewUnits { sources: Vec::new(), new: Vec::new(), unlisted: 0 };
+    for (i, spec) in file.sources.iter().enumerate() {
+        let mut s = SourceRun {
+            kind: spec.kind.as_str(),
+            path: spec.path.display().to_string(),
+            units: 0,
+            new_units: 0,
+            entries: 0,
+            error: None,
+        };
+        match list_units(spec) {
+            Ok(units) => {
+                s.units = units.len();
+                let new: Vec<String> = units.into_iter().filter(|u| !done.contains(&unit_key(spec.kind, u))).collect();
+                s.new_units = new.len();
+                if !new.is_empty() {
+                    found.new.push((i, new));
+                }
+            }
+            Err(e) => {
+                tracing::error!(source = %spec.path.display(), error = %e, "source skipped");
+                s.error = Some(e.to_string());
+                found.unlisted += 1;
+            }
+        }
+        found.sources.push(s);
+    }
+    found
 }

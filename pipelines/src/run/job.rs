@@ -17,13 +17,13 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
-use raap_ingest::{IngestOptions, load_models};
+use raap_ingest::{IngestOptions, Models, load_models};
 use raap_schemas::memory_dir::MANIFEST_FILE;
 use raap_schemas::{MemoryDir, MemoryWriter};
 use serde::Serialize;
 
 use super::config::{PipelineFile, SourceSpec};
-use super::discover::{candidates, list_units, unit_key};
+use super::discover::{SourceRun, candidates, new_units, unit_key};
 use super::lock::{LockError, PipelineLock};
 use crate::dataset::{self, PublishOptions};
 use crate::error::{PipelineError, Result};
@@ -56,18 +56,6 @@ pub enum Outcome {
     AlreadyCommitted,
     /// Stopped by a signal before its watermark: nothing of this run is recorded as done.
     Stopped,
-}
-
-/// One source's part of the run.
-#[derive(Debug, Clone, Serialize)]
-pub struct SourceRun {
-    pub kind: &'static str,
-    pub path: String,
-    pub units: usize,
-    pub new_units: usize,
-    pub entries: usize,
-    /// Why the source could not be listed (missing folder, no episodes); the other sources go on.
-    pub error: Option<String>,
 }
 
 /// The run's summary: the last line of stdout, as JSON.
@@ -105,20 +93,20 @@ pub enum RunError {
     Other(String),
 }
 
-fn other(what: &str) -> impl FnOnce(String) -> RunError + '_ {
+pub(crate) fn other(what: &str) -> impl FnOnce(String) -> RunError + '_ {
     move |e| RunError::Other(format!("{what}: {e}"))
 }
 
 /// The dataset as a run sees it, from one open: its latest version, whether it holds every row and task of
 /// the memory (it grows only from this memory, by id, so equal counts mean equal contents; no data file is
 /// read), and whether `run_id` committed one of its versions.
-struct DatasetState {
-    version: Option<u64>,
-    current: bool,
-    has_run: bool,
+pub(crate) struct DatasetState {
+    pub version: Option<u64>,
+    pub current: bool,
+    pub has_run: bool,
 }
 
-async fn dataset_state(
+pub(crate) async fn dataset_state(
     loc: &DatasetLocation,
     memory: Option<&MemoryDir>,
     run_id: Option<&str>,
@@ -143,11 +131,58 @@ async fn dataset_state(
     Ok(DatasetState { version: Some(ds.version().version), current, has_run })
 }
 
-fn open_memory(path: &Path) -> Result<Option<MemoryDir>> {
+pub(crate) fn open_memory(path: &Path) -> Result<Option<MemoryDir>> {
     if !path.join(MANIFEST_FILE).exists() {
         return Ok(None);
     }
     MemoryDir::open(path).map(Some).map_err(PipelineError::memory(path))
+}
+
+/// Ingests the units `ids` of one source into `memory`, stopping at an episode boundary when `opts.stop` is set.
+pub(crate) fn ingest_source(
+    spec: &SourceSpec,
+    ids: HashSet<String>,
+    models: &Models,
+    memory: &Path,
+    opts: &RunOptions,
+) -> Result<raap_ingest::Summary, RunError> {
+    let total = ids.len() as u64;
+    let cands = candidates(spec, ids).map_err(|e| other("reading the source")(e.to_string()))?;
+    let stop = opts.stop.clone();
+    // The flag is read before each episode is decoded: a stop lands on an episode boundary.
+    let cands = cands.take_while(move |_| !stop.load(Ordering::SeqCst));
+    let iopts = IngestOptions {
+        batch: opts.batch,
+        part_rows: opts.part_rows,
+        source_label: spec.kind.as_str().into(),
+        input_label: spec.path.display().to_string(),
+        ..IngestOptions::default()
+    };
+    raap_ingest::ingest(cands, Some(total), models, memory, &iopts).map_err(|e| other("ingest")(e.to_string()))
+}
+
+/// Builds the index again when it does not describe `memory` (also after a run that crashed between its
+/// watermark and here). Reuses the loaded models' text encoder when there is one.
+pub(crate) fn grow_index(file: &PipelineFile, memory: &MemoryDir, models: Option<&Models>) -> Result<(), RunError> {
+    let current =
+        raap_index::read_header(&file.memory).is_ok_and(|h| h.memory_manifest_sha256 == memory.manifest_sha256());
+    if current {
+        return Ok(());
+    }
+    let loaded;
+    let text: &dyn raap_models::TextEncoder = match models {
+        Some(m) => m.text.as_ref(),
+        None => {
+            let cfg = raap_models::ModelsConfig::load(file.models.as_deref())
+                .map_err(|e| other("loading the models")(e.to_string()))?;
+            loaded = raap_models::BertTextEncoder::new(cfg.text)
+                .map_err(|e| other("loading the text model")(e.to_string()))?;
+            &loaded
+        }
+    };
+    raap_index::build_index(&file.memory, text, &raap_index::BuildOptions::default())
+        .map_err(|e| other("growing the index")(e.to_string()))?;
+    Ok(())
 }
 
 /// Runs the pipeline once. `Err(RunError::Locked)` when another run holds the lock.
@@ -188,36 +223,13 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
     }
 
     // Discovery: names only, no episode read.
-    // (index into `summary.sources`, the source, its new units)
-    let mut plan: Vec<(usize, &SourceSpec, HashSet<String>)> = Vec::new();
-    for (i, spec) in file.sources.iter().enumerate() {
-        let mut s = SourceRun {
-            kind: spec.kind.as_str(),
-            path: spec.path.display().to_string(),
-            units: 0,
-            new_units: 0,
-            entries: 0,
-            error: None,
-        };
-        match list_units(spec) {
-            Ok(units) => {
-                s.units = units.len();
-                let new: HashSet<String> =
-                    units.into_iter().filter(|u| !done.contains(&unit_key(spec.kind, u))).collect();
-                s.new_units = new.len();
-                if !new.is_empty() {
-                    plan.push((i, spec, new));
-                }
-            }
-            Err(e) => {
-                tracing::error!(source = %spec.path.display(), error = %e, "source skipped");
-                s.error = Some(e.to_string());
-                *summary.rejects.entry("source".into()).or_default() += 1;
-            }
-        }
-        summary.sources.push(s);
+    let found = new_units(file, &done);
+    summary.sources = found.sources;
+    if found.unlisted > 0 {
+        summary.rejects.insert("source".into(), found.unlisted);
     }
-    summary.new_episodes = plan.iter().map(|(_, _, n)| n.len()).sum();
+    let plan = found.new;
+    summary.new_episodes = plan.iter().map(|(_, n)| n.len()).sum();
 
     // Loaded only when there is something to ingest; the index reuses its text encoder.
     let mut models = None;
@@ -227,22 +239,10 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
                 .map_err(|e| other("loading the models")(e.to_string()))?,
         );
         let mut finished = Vec::new();
-        for (i, spec, new) in plan {
+        for (i, new) in plan {
+            let spec = &file.sources[i];
             let keys: Vec<String> = new.iter().map(|u| unit_key(spec.kind, u)).collect();
-            let total = new.len() as u64;
-            let cands = candidates(spec, new).map_err(|e| other("reading the source")(e.to_string()))?;
-            let stop = opts.stop.clone();
-            // The flag is read before each episode is decoded: a stop lands on an episode boundary.
-            let cands = cands.take_while(move |_| !stop.load(Ordering::SeqCst));
-            let iopts = IngestOptions {
-                batch: opts.batch,
-                part_rows: opts.part_rows,
-                source_label: spec.kind.as_str().into(),
-                input_label: spec.path.display().to_string(),
-                ..IngestOptions::default()
-            };
-            let s = raap_ingest::ingest(cands, Some(total), models, &file.memory, &iopts)
-                .map_err(|e| other("ingest")(e.to_string()))?;
+            let s = ingest_source(spec, new.into_iter().collect(), models, &file.memory, opts)?;
             crash::point("run.after_ingest");
             summary.entries += s.entries_written;
             for (k, n) in &s.rejected_by_reason {
@@ -272,24 +272,7 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
         return Ok(summary);
     };
     summary.memory_rows = memory.manifest().rows;
-    // The index follows the memory (also after a run that crashed between its watermark and here).
-    let index_current =
-        raap_index::read_header(&file.memory).is_ok_and(|h| h.memory_manifest_sha256 == memory.manifest_sha256());
-    if !index_current {
-        let loaded;
-        let text: &dyn raap_models::TextEncoder = match &models {
-            Some(m) => m.text.as_ref(),
-            None => {
-                let cfg = raap_models::ModelsConfig::load(file.models.as_deref())
-                    .map_err(|e| other("loading the models")(e.to_string()))?;
-                loaded = raap_models::BertTextEncoder::new(cfg.text)
-                    .map_err(|e| other("loading the text model")(e.to_string()))?;
-                &loaded
-            }
-        };
-        raap_index::build_index(&file.memory, text, &raap_index::BuildOptions::default())
-            .map_err(|e| other("growing the index")(e.to_string()))?;
-    }
+    grow_index(file, &memory, models.as_ref())?;
     let state = crate::rt::block_on(dataset_state(&loc, Some(&memory), None))?;
     summary.dataset_version = state.version;
     if !state.current {

@@ -7,5 +7,6 @@ pub mod job;
 pub mod lock;
 
 pub use config::{PipelineFile, SourceKind, SourceSpec};
-pub use job::{Outcome, RunError, RunOptions, RunSummary, SourceRun, run};
+pub use discover::{NewUnits, SourceRun, new_units};
+pub use job::{Outcome, RunError, RunOptions, RunSummary, run};
 pub use lock::{Holder, LockError, PipelineLock};

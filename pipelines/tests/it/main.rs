@@ -6,5 +6,6 @@ mod deploy;
 mod publish;
 mod run;
 mod s3;
+mod scale;
 mod support;
 mod vector_index;

@@ -1,27 +1,27 @@
-//! `raap-pipeline run` on real DROID raw episode folders (HDF5 trajectories, H.264 MP4s, written in the
-//! release's layout), the real models and a real Lance dataset: incremental runs, the exit codes, the lock,
+//! `raap-pipeline run` on DROID raw episode folders that the MuJoCo benchmark recorded (HDF5 trajectories, H.264
+//! MP4s, in the release's layout), the real models and a real Lance dataset: incremental runs, the exit codes, the lock,
 //! `--run-id`, SIGTERM, and runs killed at each commit step converging to a clean run's memory and dataset.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use crate::support::pipeline_bin;
+use crate::support::{copy_tree, pipeline_bin, sim_episode_dirs, sim_episodes};
 use raap_pipelines::run::PipelineLock;
 use raap_pipelines::{DatasetLocation, dataset, rt};
 use raap_schemas::MemoryDir;
 
-struct Farm {
-    _tmp: tempfile::TempDir,
-    root: PathBuf,
-    raw: PathBuf,
-    memory: PathBuf,
-    dataset: PathBuf,
-    file: PathBuf,
+pub(crate) struct Farm {
+    pub _tmp: tempfile::TempDir,
+    pub root: PathBuf,
+    pub raw: PathBuf,
+    pub memory: PathBuf,
+    pub dataset: PathBuf,
+    pub file: PathBuf,
 }
 
-/// A pipeline over one DROID raw source holding episodes `episodes` (synthetic, with known contacts).
-fn farm(episodes: std::ops::Range<usize>) -> Farm {
+/// A pipeline over one DROID raw source holding episodes `episodes` (recorded by raap-sim).
+pub(crate) fn farm(episodes: std::ops::Range<usize>) -> Farm {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().to_path_buf();
     let raw = root.join("droid_raw/1.0.1");
@@ -39,16 +39,20 @@ fn farm(episodes: std::ops::Range<usize>) -> Farm {
     f
 }
 
-fn add_episodes(f: &Farm, episodes: std::ops::Range<usize>) -> Vec<PathBuf> {
+/// Copies simulated episodes `episodes` (of [`sim_episode_dirs`]) into the farm's source, in the release's layout.
+pub(crate) fn add_episodes(f: &Farm, episodes: std::ops::Range<usize>) -> Vec<PathBuf> {
+    let all = sim_episode_dirs();
+    let root = sim_episodes();
     episodes
         .map(|i| {
-            raap_formats::droid::raw::write_raw_episode(&f.raw, &raap_ingest::synth::droid_episode(i, 18).episode)
-                .unwrap()
+            let to = f.raw.join(all[i].strip_prefix(&root).unwrap());
+            copy_tree(&all[i], &to);
+            to
         })
         .collect()
 }
 
-fn write_file(f: &Farm, sources: &[(&str, &str)]) {
+pub(crate) fn write_file(f: &Farm, sources: &[(&str, &str)]) {
     let mut text = String::from("memory = \"memory\"\ndataset = \"raap.lance\"\nsegmenter = \"saliency\"\n");
     for (kind, path) in sources {
         text += &format!("\n[[sources]]\nkind = \"{kind}\"\npath = \"{path}\"\n");
@@ -56,7 +60,7 @@ fn write_file(f: &Farm, sources: &[(&str, &str)]) {
     std::fs::write(&f.file, text).unwrap();
 }
 
-fn run(f: &Farm, extra: &[&str], env: &[(&str, &str)]) -> Output {
+pub(crate) fn run(f: &Farm, extra: &[&str], env: &[(&str, &str)]) -> Output {
     let mut c = Command::new(pipeline_bin());
     c.arg("run").arg(&f.file).args(extra);
     for (k, v) in env {
@@ -65,16 +69,16 @@ fn run(f: &Farm, extra: &[&str], env: &[(&str, &str)]) -> Output {
     c.output().unwrap()
 }
 
-fn code(o: &Output) -> i32 {
+pub(crate) fn code(o: &Output) -> i32 {
     o.status.code().unwrap_or(-1)
 }
 
-fn stderr(o: &Output) -> String {
+pub(crate) fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// The last stdout line, as the issue asks: one JSON object.
-fn summary(o: &Output) -> serde_json::Value {
+pub(crate) fn summary(o: &Output) -> serde_json::Value {
     let out = String::from_utf8_lossy(&o.stdout);
     let last = out.lines().last().unwrap_or_else(|| panic!("no stdout; stderr:\n{}", stderr(o)));
     serde_json::from_str(last).unwrap_or_else(|e| panic!("{e}: {last}"))
@@ -82,7 +86,7 @@ fn summary(o: &Output) -> serde_json::Value {
 
 /// entry_id → (contact, direction, embedding, task): what must agree between a resumed and a clean run
 /// (embeddings to 1e-5: the same crops through the same model, maybe in other batches).
-fn memory_contents(memory: &Path) -> BTreeMap<String, String> {
+pub(crate) fn memory_contents(memory: &Path) -> BTreeMap<String, String> {
     MemoryDir::open(memory)
         .unwrap()
         .entries()
@@ -95,7 +99,7 @@ fn memory_contents(memory: &Path) -> BTreeMap<String, String> {
         .collect()
 }
 
-fn dataset_ids(path: &Path) -> Vec<String> {
+pub(crate) fn dataset_ids(path: &Path) -> Vec<String> {
     let loc = DatasetLocation::new(path.to_str().unwrap());
     let mut ids: Vec<String> = rt::block_on(async {
         let ds = dataset::open(&loc, None).await.unwrap();
@@ -107,7 +111,7 @@ fn dataset_ids(path: &Path) -> Vec<String> {
     ids
 }
 
-fn dataset_version(path: &Path) -> u64 {
+pub(crate) fn dataset_version(path: &Path) -> u64 {
     let loc = DatasetLocation::new(path.to_str().unwrap());
     rt::block_on(async { dataset::open(&loc, None).await.unwrap().version().version })
 }

@@ -139,3 +139,60 @@ pub fn analyst_check(request: &serde_json::Value, dir: &Path) -> serde_json::Val
     assert!(out.status.success(), "check_dataset.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
 }
+
+pub const EPISODES_PER_TASK: usize = 4;
+
+/// `raap-sim generate` output for open_drawer and pickup_mug (4 episodes each, DROID raw), made once per
+/// build (under a lock: nextest runs tests in parallel processes) and copied into each farm.
+pub fn sim_episodes() -> PathBuf {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("sim-droid-raw-seed700-{EPISODES_PER_TASK}"));
+    let lock = std::fs::File::create(dir.with_extension("lock")).unwrap();
+    lock.lock().unwrap();
+    if !dir.join("done").exists() {
+        let _ = std::fs::remove_dir_all(&dir);
+        let robot = raap_sim::RobotFiles::locate().expect("robot models (run `make setup`)");
+        let cfg = raap_sim::generate::GenerateConfig {
+            tasks: vec![raap_sim::Task::OpenDrawer, raap_sim::Task::PickupMug],
+            episodes: EPISODES_PER_TASK,
+            seed: 700,
+            out: dir.clone(),
+            layouts: vec![raap_sim::generate::Layout::DroidRaw],
+            sheet: false,
+        };
+        let report = raap_sim::generate::generate(&cfg, &robot, |_| {}).unwrap();
+        assert!(report.failures.is_empty(), "{:?}", report.failures);
+        std::fs::write(dir.join("done"), b"").unwrap();
+    }
+    dir.join("droid_raw/1.0.1")
+}
+
+pub fn copy_tree(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.file_type().unwrap().is_dir() {
+            copy_tree(&e.path(), &to.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}
+
+/// The simulated episodes' folders, in a fixed order (open_drawer's, then pickup_mug's).
+pub fn sim_episode_dirs() -> Vec<PathBuf> {
+    fn walk(d: &Path, out: &mut Vec<PathBuf>) {
+        if d.join("trajectory.h5").exists() {
+            out.push(d.to_path_buf());
+            return;
+        }
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            if e.file_type().unwrap().is_dir() {
+                walk(&e.path(), out);
+            }
+        }
+    }
+    let mut out = Vec::new();
+    walk(&sim_episodes(), &mut out);
+    out.sort();
+    out
+}

@@ -1,7 +1,8 @@
 //! `raap-pipeline`: publish a memory as a Lance dataset, list and clean its versions.
 //!
 //! Exit codes: 0 ok (also "nothing new to publish"), 1 failure (unreadable memory, a dataset that does not
-//! match the memory, storage errors), 2 usage; `run` adds 65 (bad input) and 75 (try again later).
+//! match the memory, storage errors), 2 usage; `run`, `plan`, `write-shard` and `commit` add 65 (bad input)
+//! and 75 (try again later): see each one's `--help`.
 
 use std::path::PathBuf;
 
@@ -14,6 +15,7 @@ use std::process::ExitCode;
 
 mod bench;
 mod run_cmd;
+mod scale_cmd;
 
 #[derive(Parser)]
 #[command(
@@ -83,6 +85,15 @@ enum Cmd {
     /// One scheduled ingest run from a pipeline file: the episodes the memory lacks → memory → index → dataset.
     #[command(after_help = run_cmd::EXIT_HELP)]
     Run(run_cmd::RunArgs),
+    /// Scale-out, step 1: split the episodes new since the last commit into shards (DIR/plan.json).
+    #[command(after_help = scale_cmd::PLAN_HELP)]
+    Plan(scale_cmd::PlanArgs),
+    /// Scale-out, step 2 (one per shard, on any worker): ingest one shard, write its uncommitted files and receipt.
+    #[command(after_help = scale_cmd::SHARD_HELP)]
+    WriteShard(scale_cmd::ShardArgs),
+    /// Scale-out, step 3 (once): check every receipt, merge the memory, commit all shards as one Lance version.
+    #[command(after_help = scale_cmd::COMMIT_HELP)]
+    Commit(scale_cmd::CommitArgs),
     /// Every version with what it added (run id, rows, source manifest, index work, tags).
     Versions {
         #[command(flatten)]
@@ -150,6 +161,9 @@ fn main() -> ExitCode {
                 })
             }
             Cmd::Run(args) => run_cmd::command(args),
+            Cmd::Plan(args) => scale_cmd::plan(args),
+            Cmd::WriteShard(args) => scale_cmd::write_shard(args),
+            Cmd::Commit(args) => scale_cmd::commit(args),
             Cmd::Bench(args) => {
                 let report = bench::command(args)?;
                 emit(cli.out, &report, bench::render)

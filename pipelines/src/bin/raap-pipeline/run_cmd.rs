@@ -43,7 +43,7 @@ pub struct RunArgs {
     part_rows: usize,
 }
 
-fn exit(code: u8, message: impl Into<String>) -> anyhow::Error {
+pub fn exit(code: u8, message: impl Into<String>) -> anyhow::Error {
     ExitWith { code, message: message.into() }.into()
 }
 
