@@ -27,6 +27,8 @@ pub struct App {
     pub shared: Arc<Shared>,
     pub tokens: Arc<TokenFile>,
     pub robot: mpsc::Sender<Command>,
+    /// The query engine for `rgbd` plans (`--memory`); `None`: such plans are refused.
+    pub perception: Option<Arc<crate::perceive::Perception>>,
 }
 
 #[derive(Debug, Clone)]
@@ -191,6 +193,8 @@ async fn camera(State(app): State<App>, Extension(rid): Extension<RequestId>) ->
         "intrinsics": {"fx": cam.intrinsics[0], "fy": cam.intrinsics[1], "cx": cam.intrinsics[2], "cy": cam.intrinsics[3]},
         "world_from_camera": cam.world_from_camera,
         "png_base64": base64::engine::general_purpose::STANDARD.encode(&cam.png),
+        "depth_png_base64": base64::engine::general_purpose::STANDARD.encode(&cam.depth_png),
+        "mask_png_base64": cam.mask_png.as_ref().map(|m| base64::engine::general_purpose::STANDARD.encode(m)),
     })))
 }
 
@@ -291,13 +295,80 @@ async fn make_plan(
     let req: PlanRequest = serde_json::from_value(body)
         .map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("plan request: {e}")))?;
     refuse_while_executing(&app, &rid)?;
+    let (req, query) = match req {
+        PlanRequest::Rgbd { .. } => {
+            let (req, summary) = perceive(&app, &rid, req).await?;
+            (req, Some(summary))
+        }
+        req => (req, None),
+    };
     let id = app.shared.next_id("plan");
     let (i, r) = (id.clone(), rid.0.clone());
-    let plan = ask(&app, &rid, move |reply| Command::Plan { id: i, request_id: r, req, reply }).await?;
+    let plan = ask(&app, &rid, move |reply| Command::Plan { id: i, request_id: r, req: Box::new(req), reply })
+        .await
+        .map_err(|mut e| {
+            // What the engine answered, for the operator who asks why no plan came of it.
+            e.extra = query.clone().map(|q| json!({"query": q}));
+            e
+        })?;
     tracing::info!(request_id = %rid.0, plan = %id, waypoints = plan.waypoints.len(), "planned");
-    let v = json!({"plan": &plan, "request_id": rid.0});
+    let v = json!({"plan": &plan, "query": query, "request_id": rid.0});
     app.shared.plans.lock().expect("plans lock").insert(id, plan);
     Ok(Json(v))
+}
+
+/// An `rgbd` request through the query engine (off the async threads: a query is ~1 s of model work), as the
+/// `affordance_3d` request the backend plans, and what the engine found.
+async fn perceive(app: &App, rid: &RequestId, req: PlanRequest) -> Result<(PlanRequest, Value), ApiError> {
+    let Some(p) = app.perception.clone() else {
+        return Err(ApiError::new(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            rid,
+            "rgbd plans need a memory: start the daemon with --memory DIR".to_string(),
+        ));
+    };
+    let PlanRequest::Rgbd {
+        task,
+        rgb_png_base64,
+        depth_png_base64,
+        mask_png_base64,
+        intrinsics,
+        world_from_camera,
+        k,
+        motion_m,
+    } = req
+    else {
+        unreachable!("called for rgbd requests");
+    };
+    let t = task.clone();
+    let found = tokio::task::spawn_blocking(move || {
+        p.perceive(&crate::perceive::RgbdInput {
+            task: &t,
+            rgb_png_base64: &rgb_png_base64,
+            depth_png_base64: &depth_png_base64,
+            mask_png_base64: mask_png_base64.as_deref(),
+            intrinsics,
+            world_from_camera,
+            k,
+        })
+    })
+    .await
+    .map_err(|e| ApiError::new(StatusCode::INTERNAL_SERVER_ERROR, rid, format!("query: {e}")))?;
+    let found = found.map_err(|e| {
+        let status = match e {
+            crate::perceive::PerceiveError::Input { .. } => StatusCode::BAD_REQUEST,
+            _ => StatusCode::UNPROCESSABLE_ENTITY,
+        };
+        ApiError::new(status, rid, format!("rgbd plan: {e}"))
+    })?;
+    tracing::info!(request_id = %rid.0, contact = ?found.contact_world_m, direction = ?found.direction_world, "rgbd: the query engine answered");
+    let req = PlanRequest::Affordance3d {
+        task,
+        contact_world_m: found.contact_world_m,
+        direction_world: found.direction_world,
+        motion_m,
+    };
+    Ok((req, found.summary))
 }
 
 fn no_plan(rid: &RequestId, id: &str) -> ApiError {

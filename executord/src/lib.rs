@@ -11,6 +11,7 @@ pub mod client;
 pub mod envelope;
 pub mod foxglove;
 pub mod mcaplog;
+pub mod perceive;
 pub mod plan;
 pub mod robot;
 pub mod server;

@@ -30,6 +30,27 @@ pub enum PlanRequest {
         #[serde(default)]
         motion_m: Option<f64>,
     },
+    /// An RGB-D frame and a task: the daemon's query engine (`--memory`) finds the contact and direction, lifts
+    /// them with this frame's depth, intrinsics and pose, and plans that 3D affordance.
+    Rgbd {
+        task: String,
+        /// The colour image, PNG, base64.
+        rgb_png_base64: String,
+        /// Depth along the optical axis, 16-bit grey PNG in mm (0 = no reading), frame-sized, base64.
+        depth_png_base64: String,
+        /// The object's mask (non-zero = object), PNG, base64; default: the engine segments the image.
+        #[serde(default)]
+        mask_png_base64: Option<String>,
+        /// fx, fy, cx, cy (px).
+        intrinsics: [f64; 4],
+        /// Row-major 4×4, OpenCV camera frame (x right, y down, z forward) → world (m).
+        world_from_camera: [[f64; 4]; 4],
+        /// References the alignment model attends over (default: the daemon's `--k`).
+        #[serde(default)]
+        k: Option<usize>,
+        #[serde(default)]
+        motion_m: Option<f64>,
+    },
     /// A small move of the end effector to a position (base frame, m), orientation kept (the Franka backend).
     EeMove {
         #[serde(default)]
@@ -43,6 +64,7 @@ impl PlanRequest {
         match self {
             PlanRequest::Affordance3d { task, .. }
             | PlanRequest::Affordance2d { task, .. }
+            | PlanRequest::Rgbd { task, .. }
             | PlanRequest::EeMove { task, .. } => task,
         }
     }
@@ -50,7 +72,9 @@ impl PlanRequest {
     /// The requested motion along the direction (m), if the request has one.
     pub fn motion_m(&self) -> Option<f64> {
         match self {
-            PlanRequest::Affordance3d { motion_m, .. } | PlanRequest::Affordance2d { motion_m, .. } => *motion_m,
+            PlanRequest::Affordance3d { motion_m, .. }
+            | PlanRequest::Affordance2d { motion_m, .. }
+            | PlanRequest::Rgbd { motion_m, .. } => *motion_m,
             PlanRequest::EeMove { .. } => None,
         }
     }

@@ -19,7 +19,7 @@ pub enum Command {
     Plan {
         id: String,
         request_id: String,
-        req: PlanRequest,
+        req: Box<PlanRequest>,
         reply: oneshot::Sender<Result<Plan, BackendError>>,
     },
     /// Replies when the motion has started (with the episode's MCAP path) or was refused.

@@ -20,6 +20,8 @@ pub struct ServeOptions {
     pub envelope: Option<Envelope>,
     pub lease_period: Duration,
     pub robot: RobotOptions,
+    /// The query engine for `rgbd` plans (`--memory`).
+    pub perception: Option<crate::perceive::Perception>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -155,7 +157,12 @@ pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Runn
         .await
         .map_err(|_| ServeError::Backend("the robot thread ended while starting".into()))?
         .map_err(ServeError::Backend)?;
-    let app = App { shared: shared.clone(), tokens: Arc::new(o.tokens), robot: robot_tx };
+    let app = App {
+        shared: shared.clone(),
+        tokens: Arc::new(o.tokens),
+        robot: robot_tx,
+        perception: o.perception.map(Arc::new),
+    };
     let listener = tokio::net::TcpListener::bind(o.bind).await.map_err(|e| ServeError::Bind(o.bind, e))?;
     let addr = listener.local_addr().map_err(|e| ServeError::Bind(o.bind, e))?;
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();

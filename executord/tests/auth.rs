@@ -105,6 +105,7 @@ fn a_non_loopback_bind_needs_insecure_bind() {
             hold_s: 0.3,
             idle_refresh: std::time::Duration::from_millis(200),
         },
+        perception: None,
     };
     let started = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let s2 = started.clone();

@@ -55,6 +55,11 @@ pub struct Measured {
 /// The camera's current picture and where it is, for planning from pixels and for the log.
 pub struct CameraView {
     pub png: Vec<u8>,
+    /// Depth along the optical axis, 16-bit grey PNG in mm (0 = no reading).
+    pub depth_png: Vec<u8>,
+    /// The object's mask (non-zero = object), PNG, where the backend knows it (the simulator's segmentation:
+    /// what a perception stack's segmenter would give).
+    pub mask_png: Option<Vec<u8>>,
     pub width: u32,
     pub height: u32,
     /// fx, fy, cx, cy (px).

@@ -287,9 +287,19 @@ impl Backend for MujocoBackend {
         image::DynamicImage::ImageRgb8(f.rgb.clone())
             .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
             .map_err(fail)?;
+        let mut depth_png = Vec::new();
+        image::DynamicImage::ImageLuma16(f.depth_mm_u16())
+            .write_to(&mut std::io::Cursor::new(&mut depth_png), image::ImageFormat::Png)
+            .map_err(fail)?;
+        let mut mask_png = Vec::new();
+        image::DynamicImage::ImageLuma8(self.scene.mask.clone())
+            .write_to(&mut std::io::Cursor::new(&mut mask_png), image::ImageFormat::Png)
+            .map_err(fail)?;
         let k = &self.scene.camera.intrinsics;
         Ok(CameraView {
             png,
+            depth_png,
+            mask_png: Some(mask_png),
             width: f.width,
             height: f.height,
             intrinsics: [k.fx, k.fy, k.cx, k.cy],
@@ -330,7 +340,8 @@ impl Backend for MujocoBackend {
                 .map_err(|e| BackendError::Unplannable(format!("lifting: {e}")))?;
                 (Vector3::from(l.contact_world_m), Vector3::from(l.normal_world), Vector3::from(l.direction_world))
             }
-            PlanRequest::EeMove { .. } => {
+            PlanRequest::EeMove { .. } | PlanRequest::Rgbd { .. } => {
+                // `rgbd` requests reach a backend as the affordance_3d the query engine answered.
                 return Err(BackendError::Unplannable(
                     "the mujoco backend plans affordance_3d and affordance_2d requests".into(),
                 ));

@@ -5,6 +5,7 @@ use raap_executord::auth::{Scope, TokenFile};
 use raap_executord::backend::Backend;
 use raap_executord::backend::mujoco::{MujocoBackend, ground_truth_3d};
 use raap_executord::client::{Client, Reply};
+use raap_executord::perceive::Perception;
 use raap_executord::robot::RobotOptions;
 use raap_executord::server::Running;
 use raap_executord::{Envelope, ServeOptions, serve};
@@ -27,6 +28,18 @@ pub const SEED: u64 = 3;
 impl Daemon {
     /// `speed`: simulated seconds per wall second.
     pub fn start(envelope: Option<Envelope>, lease_s: f64, speed: f64) -> Daemon {
+        Self::start_with(envelope, lease_s, speed, None, TASK, SEED)
+    }
+
+    /// With a query engine for `rgbd` plans, on the scene of `task` and `seed`.
+    pub fn start_with(
+        envelope: Option<Envelope>,
+        lease_s: f64,
+        speed: f64,
+        perception: Option<Perception>,
+        task: Task,
+        seed: u64,
+    ) -> Daemon {
         let mut tokens = TokenFile::default();
         let (read, _) = tokens.add(Scope::Read, "viewer");
         let (command, _) = tokens.add(Scope::Command, "planner");
@@ -44,13 +57,14 @@ impl Daemon {
                 hold_s: 0.3,
                 idle_refresh: Duration::from_millis(200),
             },
+            perception,
         };
         let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
         let running = rt
             .block_on(serve(
                 opts,
                 Box::new(move || {
-                    MujocoBackend::new(TASK, SEED, speed)
+                    MujocoBackend::new(task, seed, speed)
                         .map(|b| Box::new(b) as Box<dyn Backend>)
                         .map_err(|e| e.to_string())
                 }),

@@ -6,11 +6,8 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::Parser;
-use raap_lab::experiment::{evaluate, load_task, mean, split};
-use raap_lab::run::{Protocol, train_model};
-use raap_lab::train::FitOptions;
-use raap_models::{ImageEncoder, OnnxImageEncoder};
-use raap_predictor::{CheckpointConfig, ModelConfig, WeightMode, save_checkpoint};
+use raap_lab::checkpoint::{TrainRequest, train_checkpoint};
+use raap_predictor::WeightMode;
 use raap_schemas::MemoryDir;
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -97,67 +94,49 @@ fn main() -> ExitCode {
             ))
             .into());
         }
-        let memory = MemoryDir::open(&a.memory).with_context(|| format!("open memory {}", a.memory.display()))?;
-        let encoder = OnnxImageEncoder::default_dinov2().context("load the image backbone")?;
-        let n = memory.manifest().rows as u64;
-        let pb = raap_cli::bar(n, "tokens");
-        let data = load_task(&memory, &a.task, &a.merge, &encoder, a.pool, |k| pb.inc(k as u64))?;
-        pb.finish_and_clear();
-        let (train, test) = if a.all { (data.own.clone(), Vec::new()) } else { split(&data, a.seed) };
-        tracing::info!(task = %data.task_key, train = train.len(), test = test.len(), "training");
-        let config = ModelConfig {
-            token_dim: data.token_dim,
-            n_tokens: data.n_tokens,
-            d_model: a.d_model,
-            n_heads: a.heads,
-            n_layers: a.layers,
+        let n =
+            MemoryDir::open(&a.memory).with_context(|| format!("open memory {}", a.memory.display()))?.manifest().rows;
+        let req = TrainRequest {
+            merge: a.merge.clone(),
             k: a.k,
+            layers: a.layers,
+            d_model: a.d_model,
+            heads: a.heads,
+            pool: a.pool,
             weights: a.weights.into(),
-            max_refs: a.k.max(8),
-            ..ModelConfig::cpu_default()
-        };
-        let protocol = Protocol {
-            candidates: a.candidates,
+            epochs: a.epochs,
+            patience: a.patience,
             samplings: a.samplings,
+            candidates: a.candidates,
+            lr: a.lr,
+            batch: a.batch,
+            seed: a.seed,
+            all: a.all,
             flip: !a.no_flip,
-            fit: FitOptions {
-                max_epochs: a.epochs,
-                patience: a.patience,
-                lr: a.lr,
-                batch_size: a.batch,
-                ..FitOptions::default()
+            ..TrainRequest::new(&a.memory, &a.task, &a.out)
+        };
+        let tokens = raap_cli::bar(n as u64, "tokens");
+        let epochs = raap_cli::bar(a.epochs as u64, "epochs");
+        let t = train_checkpoint(
+            &req,
+            |k| tokens.inc(k as u64),
+            |_, l| {
+                tokens.finish_and_clear();
+                epochs.set_message(format!("loss {l:.4}"));
+                tracing::debug!(loss = l, "epoch");
+                epochs.inc(1);
             },
-        };
-        let pb = raap_cli::bar(a.epochs as u64, "epochs");
-        let (model, report) = train_model(&data.samples, &train, &config, &protocol, a.seed, |_, l| {
-            pb.set_message(format!("loss {l:.4}"));
-            tracing::debug!(loss = l, "epoch");
-            pb.inc(1);
-        })?;
-        pb.finish_and_clear();
-        let test_errors = evaluate(&model, &data.samples, &train, &test, config.weights)?;
-        let test_ids: Vec<&str> = test.iter().map(|&i| data.samples[i].id.as_str()).collect();
-        let training = serde_json::json!({
-            "task_key": data.task_key, "merged": a.merge, "memory": a.memory, "seed": a.seed,
-            "train": train.len(), "test_ids": test_ids, "protocol": protocol, "report": report,
-            "test_mae_deg": if test.is_empty() { None } else { Some(mean(&test_errors)) },
-        });
-        let ckpt = CheckpointConfig {
-            model: config,
-            backbone_id: encoder.info().id,
-            token_pool: a.pool,
-            training: training.clone(),
-        };
-        save_checkpoint(&a.out, &model, &ckpt)?;
-        raap_cli::emit(a.output, &training, |t| {
+        )?;
+        epochs.finish_and_clear();
+        raap_cli::emit(a.output, &t.training, |_| {
             format!(
                 "trained {} on {} samples: {} epochs in {:.1} s, final loss {:.4}, test MAE {}\ncheckpoint: {}",
-                data.task_key,
-                t["train"],
-                report.epochs,
-                report.seconds,
-                report.epoch_losses.last().copied().unwrap_or(f32::NAN),
-                t["test_mae_deg"].as_f64().map_or("n/a".into(), |m| format!("{m:.2}°")),
+                t.task_key,
+                t.train,
+                t.epochs,
+                t.seconds,
+                t.final_loss.unwrap_or(f32::NAN),
+                t.test_mae_deg.map_or("n/a".into(), |m| format!("{m:.2}°")),
                 a.out.display()
             )
         })

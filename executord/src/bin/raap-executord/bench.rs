@@ -29,6 +29,12 @@ pub struct BenchArgs {
     /// Skip the API part (it starts the MuJoCo backend).
     #[arg(long)]
     no_api: bool,
+    /// The MuJoCo scene the API part runs on.
+    #[arg(long, default_value = "open_drawer")]
+    scene_task: Task,
+    /// A memory (index, checkpoint): also time `rgbd` plans through its query engine, on the scene's own frame.
+    #[arg(long)]
+    memory: Option<std::path::PathBuf>,
 }
 
 #[derive(Serialize)]
@@ -134,7 +140,11 @@ fn time_requests(n: usize, mut f: impl FnMut() -> anyhow::Result<()>) -> anyhow:
     Ok(v)
 }
 
-fn api_rows(requests: usize) -> anyhow::Result<Vec<Row>> {
+fn api_rows(requests: usize, task: Task, memory: Option<&std::path::Path>) -> anyhow::Result<Vec<Row>> {
+    let perception = match memory {
+        Some(m) => Some(raap_executord::perceive::Perception::open(m, None, 3)?),
+        None => None,
+    };
     let dir = tempfile::tempdir()?;
     let mut tokens = TokenFile::default();
     let (token, _) = tokens.add(Scope::Command, "bench");
@@ -150,14 +160,13 @@ fn api_rows(requests: usize) -> anyhow::Result<Vec<Row>> {
             hold_s: 0.3,
             idle_refresh: Duration::from_millis(200),
         },
+        perception,
     };
     let rt = tokio::runtime::Runtime::new()?;
     let running = rt.block_on(serve(
         opts,
-        Box::new(|| {
-            MujocoBackend::new(Task::OpenDrawer, 3, 1.0)
-                .map(|b| Box::new(b) as Box<dyn Backend>)
-                .map_err(|e| e.to_string())
+        Box::new(move || {
+            MujocoBackend::new(task, 3, 1.0).map(|b| Box::new(b) as Box<dyn Backend>).map_err(|e| e.to_string())
         }),
     ))?;
     let mut c = Client::new(running.addr, Some(&token));
@@ -166,8 +175,8 @@ fn api_rows(requests: usize) -> anyhow::Result<Vec<Row>> {
         anyhow::ensure!(c.get("/v1/state")?.status == 200);
         Ok(())
     })?;
-    let (contact, dir3) = ground_truth_3d(Task::OpenDrawer, 3);
-    let req = json!({"source": "affordance_3d", "task": "open the drawer", "contact_world_m": contact, "direction_world": dir3});
+    let (contact, dir3) = ground_truth_3d(task, 3);
+    let req = json!({"source": "affordance_3d", "task": task.instruction(), "contact_world_m": contact, "direction_world": dir3});
     let mut ids = Vec::new();
     let plans = time_requests((requests / 10).max(5), || {
         let r = c.post("/v1/plans", &req)?;
@@ -182,18 +191,40 @@ fn api_rows(requests: usize) -> anyhow::Result<Vec<Row>> {
         anyhow::ensure!(c.post(&format!("/v1/plans/{id}/dry-run"), &json!({}))?.status == 200);
         Ok(())
     })?;
-    Ok(vec![
+    let mut rows = vec![
         row("API GET /v1/state (loopback, one connection per request)", state, "ms"),
         row("API POST /v1/plans (3D contact + direction: grasps, IK, collision checks)", plans, "ms"),
         row("API POST /v1/plans/{id}/dry-run", dry, "ms"),
-    ])
+    ];
+    if memory.is_some() {
+        let cam = c.get("/v1/camera")?;
+        anyhow::ensure!(cam.status == 200, "camera: {}", cam.body);
+        let k = &cam.body["intrinsics"];
+        let req = json!({
+            "source": "rgbd", "task": task.instruction(),
+            "rgb_png_base64": cam.body["png_base64"], "depth_png_base64": cam.body["depth_png_base64"],
+            "mask_png_base64": cam.body["mask_png_base64"],
+            "intrinsics": [k["fx"], k["fy"], k["cx"], k["cy"]], "world_from_camera": cam.body["world_from_camera"],
+        });
+        let rgbd = time_requests((requests / 20).max(5), || {
+            let r = c.post("/v1/plans", &req)?;
+            anyhow::ensure!(r.status == 200, "rgbd plan: {} {}", r.status, r.body);
+            Ok(())
+        })?;
+        rows.push(row(
+            "API POST /v1/plans (rgbd: query engine K=3 with the given mask, 3D lifting, then the plan above)",
+            rgbd,
+            "ms",
+        ));
+    }
+    Ok(rows)
 }
 
 pub fn run(a: BenchArgs, out: OutputArgs) -> anyhow::Result<()> {
     let mut rows = envelope_rows(a.cycles);
     rows.extend(mcap_rows(a.episode_s)?);
     if !a.no_api {
-        rows.extend(api_rows(a.requests)?);
+        rows.extend(api_rows(a.requests, a.scene_task, a.memory.as_deref())?);
     }
     raap_cli::emit(out, &rows, |rows| {
         let mut s = String::from("| measurement | n | p50 | p99 | mean | unit |\n|---|---|---|---|---|---|\n");

@@ -77,6 +77,15 @@ struct ServeArgs {
     /// MuJoCo backend: simulated seconds per wall second (1 = real time).
     #[arg(long, default_value_t = 1.0)]
     sim_speed: f64,
+    /// A memory (index and checkpoint beside it): `rgbd` plans go through its query engine.
+    #[arg(long)]
+    memory: Option<PathBuf>,
+    /// The predictor checkpoint (default: MEMORY/checkpoint).
+    #[arg(long, requires = "memory")]
+    checkpoint: Option<PathBuf>,
+    /// References per `rgbd` query when the request does not say.
+    #[arg(long, default_value_t = 3)]
+    k: usize,
 }
 
 #[derive(Subcommand)]
@@ -165,7 +174,17 @@ fn serve_main(a: ServeArgs) -> anyhow::Result<()> {
             })
         }
     };
+    let perception = match &a.memory {
+        Some(m) => {
+            let t = std::time::Instant::now();
+            let p = raap_executord::perceive::Perception::open(m, a.checkpoint.as_deref(), a.k)?;
+            tracing::info!(memory = %m.display(), seconds = t.elapsed().as_secs_f64(), "query engine open: rgbd plans on");
+            Some(p)
+        }
+        None => None,
+    };
     let opts = ServeOptions {
+        perception,
         bind: a.bind,
         insecure_bind: a.insecure_bind,
         tokens,
