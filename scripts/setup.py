@@ -41,6 +41,7 @@ APT_PACKAGES = [
     "ffmpeg",  # the CLI: tests check our video reader on files FFmpeg itself encoded
     "fonts-dejavu-core",  # labels in the PNG pictures (query overlays, contact sheets)
     "iproute2",  # `ip link set lo up` in the Ray driver's loopback-only network namespace
+    "openssl", "curl",  # the daemon's TLS test: a self-signed certificate, and a real HTTPS client
 ]
 # Pinned so the edited DINOv2 ONNX is byte-identical (its checksum is in the manifest).
 EXPORT_TOOLS = ["onnx==1.23.2", "numpy==2.4.6", "protobuf==7.37.0"]

@@ -16,6 +16,7 @@ pub mod plan;
 pub mod robot;
 pub mod server;
 pub mod state;
+pub mod tls;
 
 pub use envelope::{Envelope, Violation};
 pub use server::{ServeOptions, serve};

@@ -16,6 +16,8 @@ pub type BackendFactory = Box<dyn FnOnce() -> Result<Box<dyn Backend>, String> +
 pub struct ServeOptions {
     pub bind: SocketAddr,
     pub insecure_bind: bool,
+    /// Serve HTTPS with these PEM files (required beyond loopback, unless `insecure_bind`).
+    pub tls: Option<crate::tls::TlsFiles>,
     pub tokens: TokenFile,
     pub envelope: Option<Envelope>,
     pub lease_period: Duration,
@@ -27,9 +29,11 @@ pub struct ServeOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum ServeError {
     #[error(
-        "{0}: not a loopback address; the daemon binds 127.0.0.1 unless --insecure-bind says otherwise (no TLS here)"
+        "{0}: not a loopback address: give the daemon a certificate (--tls-cert, --tls-key), or say --insecure-bind"
     )]
     NotLoopback(SocketAddr),
+    #[error(transparent)]
+    Tls(#[from] crate::tls::TlsError),
     #[error("backend: {0}")]
     Backend(String),
     #[error("binding {0}: {1}")]
@@ -80,12 +84,14 @@ async fn watchdog(shared: Arc<Shared>) {
 
 /// Starts the daemon; returns once it listens.
 pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Running, ServeError> {
-    if !o.bind.ip().is_loopback() {
+    if !o.bind.ip().is_loopback() && o.tls.is_none() {
         if !o.insecure_bind {
             return Err(ServeError::NotLoopback(o.bind));
         }
         tracing::warn!(bind = %o.bind, "binding a non-loopback address WITHOUT TLS (--insecure-bind): tokens cross the network in clear");
     }
+    // Read before anything starts: a bad certificate or key is refused with its file named.
+    let acceptor = o.tls.as_ref().map(crate::tls::acceptor).transpose()?;
     let (robot_tx, robot_rx) = std::sync::mpsc::channel();
     let (ready_tx, ready_rx) = tokio::sync::oneshot::channel();
     let envelope_given = o.envelope;
@@ -168,16 +174,22 @@ pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Runn
     let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
     let wd = tokio::spawn(watchdog(shared.clone()));
     let task = tokio::spawn(async move {
-        let r = axum::serve(listener, router(app))
-            .with_graceful_shutdown(async {
-                let _ = stop_rx.await;
-            })
-            .await;
+        let stop = async {
+            let _ = stop_rx.await;
+        };
+        let r = match acceptor {
+            Some(acceptor) => {
+                axum::serve(crate::tls::TlsListener { tcp: listener, acceptor }, router(app))
+                    .with_graceful_shutdown(stop)
+                    .await
+            }
+            None => axum::serve(listener, router(app)).with_graceful_shutdown(stop).await,
+        };
         wd.abort();
         if let Err(e) = r {
             tracing::error!(error = %e, "server");
         }
     });
-    tracing::info!(%addr, "listening");
+    tracing::info!(%addr, tls = o.tls.is_some(), "listening");
     Ok(Running { addr, shared, shutdown: Some(stop_tx), task })
 }

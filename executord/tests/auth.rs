@@ -96,6 +96,7 @@ fn a_non_loopback_bind_needs_insecure_bind() {
         // and even a broken check could not listen beyond 127.0.0.1 with it.
         bind: "192.0.2.1:0".parse().unwrap(),
         insecure_bind: false,
+        tls: None,
         tokens: Default::default(),
         envelope: None,
         lease_period: std::time::Duration::from_secs(2),

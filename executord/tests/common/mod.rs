@@ -40,6 +40,19 @@ impl Daemon {
         task: Task,
         seed: u64,
     ) -> Daemon {
+        Self::start_full(envelope, lease_s, speed, perception, task, seed, None)
+    }
+
+    /// Every option: also HTTPS with `tls`.
+    pub fn start_full(
+        envelope: Option<Envelope>,
+        lease_s: f64,
+        speed: f64,
+        perception: Option<Perception>,
+        task: Task,
+        seed: u64,
+        tls: Option<raap_executord::tls::TlsFiles>,
+    ) -> Daemon {
         let mut tokens = TokenFile::default();
         let (read, _) = tokens.add(Scope::Read, "viewer");
         let (command, _) = tokens.add(Scope::Command, "planner");
@@ -48,6 +61,7 @@ impl Daemon {
         let opts = ServeOptions {
             bind: "127.0.0.1:0".parse().unwrap(),
             insecure_bind: false,
+            tls,
             tokens,
             envelope,
             lease_period: Duration::from_secs_f64(lease_s),

@@ -151,6 +151,7 @@ fn api_rows(requests: usize, task: Task, memory: Option<&std::path::Path>) -> an
     let opts = ServeOptions {
         bind: "127.0.0.1:0".parse()?,
         insecure_bind: false,
+        tls: None,
         tokens,
         envelope: None,
         lease_period: Duration::from_secs(30),

@@ -60,6 +60,12 @@ struct ServeArgs {
     /// Listen on a non-loopback address without TLS (logs a warning).
     #[arg(long)]
     insecure_bind: bool,
+    /// Serve HTTPS: the certificate chain (PEM, leaf first). Needed for a non-loopback --bind.
+    #[arg(long, requires = "tls_key")]
+    tls_cert: Option<PathBuf>,
+    /// The certificate's private key (PEM).
+    #[arg(long, requires = "tls_cert")]
+    tls_key: Option<PathBuf>,
     /// Heartbeat period of the command lease (s): a lease not renewed within it lapses.
     #[arg(long, default_value_t = 2.0)]
     lease_s: f64,
@@ -183,7 +189,13 @@ fn serve_main(a: ServeArgs) -> anyhow::Result<()> {
         }
         None => None,
     };
+    let tls = match (a.tls_cert.clone(), a.tls_key.clone()) {
+        (Some(cert), Some(key)) => Some(raap_executord::tls::TlsFiles { cert, key }),
+        _ => None,
+    };
+    let scheme = if tls.is_some() { "https" } else { "http" };
     let opts = ServeOptions {
+        tls,
         perception,
         bind: a.bind,
         insecure_bind: a.insecure_bind,
@@ -195,7 +207,7 @@ fn serve_main(a: ServeArgs) -> anyhow::Result<()> {
     let rt = tokio::runtime::Runtime::new()?;
     rt.block_on(async move {
         let mut running = serve(opts, factory).await?;
-        eprintln!("raap-executord listening on http://{}", running.addr);
+        eprintln!("raap-executord listening on {scheme}://{}", running.addr);
         tokio::select! {
             _ = tokio::signal::ctrl_c() => { tracing::info!("interrupted: shutting down"); running.shutdown(); }
             _ = &mut running.task => {}
