@@ -298,6 +298,9 @@ pub trait StepMonitor {
     /// `t_s`: time since the execution began; `q_cmd_rad`: the arm's position command of this step.
     fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], gripper_ctrl: f64)
     -> crate::error::Result<()>;
+
+    /// A trial's affordance in 3D and its chosen grasp, just before the execution starts.
+    fn on_plan(&mut self, _sim: &Sim, _report: &crate::trial::TrialReport) {}
 }
 
 /// Records frames at a fixed rate.

@@ -8,6 +8,7 @@ pub mod eval;
 pub mod execute;
 pub mod grip;
 pub mod trial;
+pub mod trial_log;
 pub mod viz;
 
 pub use error::{ExecError, Result};

@@ -179,6 +179,9 @@ pub fn run_trial(
         return Ok(report);
     };
     report.grasp = Some(plan.grasp);
+    if let Some(m) = rec.monitor.as_deref_mut() {
+        m.on_plan(&scene.sim, &report);
+    }
     let t_exec = std::time::Instant::now();
     report.outcome = execute(&mut scene.sim, &plan, direction, &o.exec, rec)?;
     tracing::debug!(

@@ -9,8 +9,6 @@ pub mod auth;
 pub mod backend;
 pub mod client;
 pub mod envelope;
-pub mod foxglove;
-pub mod mcaplog;
 pub mod perceive;
 pub mod plan;
 pub mod robot;
@@ -19,4 +17,6 @@ pub mod state;
 pub mod tls;
 
 pub use envelope::{Envelope, Violation};
+// The episode logs live in their own crate (raap-exec writes them too); the old paths stay.
+pub use raap_mcaplog::{foxglove, log as mcaplog};
 pub use server::{ServeOptions, serve};

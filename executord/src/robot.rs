@@ -168,18 +168,14 @@ fn open_log(
     let r = (|| {
         if let Ok(cam) = backend.camera() {
             log.image(t, "camera", "png", &cam.png)?;
-            let m = cam.world_from_camera;
-            let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
-                m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
-            ));
-            let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
-            log.transform(t, "world", "camera", [m[0][3], m[1][3], m[2][3]], [q.i, q.j, q.k, q.w])?;
+            let (p, q) = foxglove::transform_parts(&cam.world_from_camera);
+            log.transform(t, "world", "camera", p, q)?;
         }
-        log.pose(Topic::Contact, t, "world", plan.contact_world_m, arrow_rotation(plan.direction_world))?;
+        log.pose(Topic::Contact, t, "world", plan.contact_world_m, foxglove::arrow_rotation(plan.direction_world))?;
         log.pose(Topic::Grasp, t, "world", plan.grasp.pinch_m, plan.grasp.rotation_xyzw)?;
         let mut path: Vec<[f64; 3]> = plan.waypoints.iter().map(|w| w.ee_m).collect();
         path.extend(plan.predicted_motion_m.iter().skip(1));
-        let arrow = Some((plan.contact_world_m, arrow_rotation(plan.direction_world), 0.15));
+        let arrow = Some((plan.contact_world_m, foxglove::arrow_rotation(plan.direction_world), 0.15));
         log.write(
             Topic::Scene,
             t,
@@ -191,15 +187,6 @@ fn open_log(
     })();
     r.map_err(|e| fail(&e))?;
     Ok(log)
-}
-
-/// The rotation taking +x to `d` (Foxglove draws arrows and poses along +x).
-fn arrow_rotation(d: [f64; 3]) -> [f64; 4] {
-    let d = nalgebra::Vector3::from(d);
-    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &d).unwrap_or_else(|| {
-        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), std::f64::consts::PI)
-    });
-    [q.i, q.j, q.k, q.w]
 }
 
 fn refuse_unless_idle(shared: &Shared) -> Result<(), BackendError> {

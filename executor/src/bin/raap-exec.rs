@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use raap_cli::{OutputArgs, UsageError, bar, emit, run_main};
 use raap_executor::eval::SuccessTable;
 use raap_executor::trial::TrialScene;
+use raap_executor::trial_log::TrialLog;
 use raap_executor::viz::{annotate, trial_picture};
 use raap_executor::{Affordance2d, Recorder, TrialOptions, TrialReport, ground_truth, run_trial, setup};
 use raap_query::{DirectionMethod, Engine, EngineOptions, Query, QuerySegmenter, Region};
@@ -190,6 +191,29 @@ fn affordance(scene: &TrialScene, method: Method, engine: Option<&Engine>, k: us
     })
 }
 
+/// Runs one trial with its episode log (`DIR/episode.mcap`, the daemon's MCAP), then writes the pictures and
+/// `outcome.json` (last).
+fn logged_trial(
+    dir: &Path,
+    scene: &mut TrialScene,
+    label: &str,
+    aff: Affordance2d,
+    opts: &TrialOptions,
+    renderer: Option<&mut Renderer>,
+    frames: bool,
+) -> anyhow::Result<TrialReport> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let mut log = TrialLog::create(&dir.join("episode.mcap"), scene, label)?;
+    let mut rec = Recorder::new(renderer);
+    rec.monitor = Some(&mut log);
+    let report = run_trial(scene, label, aff, opts, &mut rec)?;
+    rec.monitor = None;
+    write_outputs(dir, scene, &report, &rec, frames)?;
+    drop(rec);
+    log.finish(scene.sim.data.time(), &report)?;
+    Ok(report)
+}
+
 fn write_outputs(
     dir: &Path,
     scene: &TrialScene,
@@ -280,10 +304,8 @@ fn main() -> ExitCode {
                 if reverse {
                     aff.direction_px = [-aff.direction_px[0], -aff.direction_px[1]];
                 }
-                let mut rec = Recorder::new(renderer.as_mut());
                 let label = format!("{}{}", method.label(), if reverse { " (reversed)" } else { "" });
-                let report = run_trial(&mut scene, &label, aff, &opts, &mut rec)?;
-                write_outputs(&out, &scene, &report, &rec, true)?;
+                let report = logged_trial(&out, &mut scene, &label, aff, &opts, renderer.as_mut(), true)?;
                 emit(cli.output, &report, summary)
             }
             Cmd::Eval { split, seed_start, split_name, tasks, trials, methods, engine, out, fps } => {
@@ -327,10 +349,7 @@ fn main() -> ExitCode {
                         let mut scene = setup(*task, *seed, &robot, &mut renderer)?;
                         let eng = if *m == Method::Gt { None } else { Some(engines.get(*task)?) };
                         let result = affordance(&scene, *m, eng, k).and_then(|aff| {
-                            let mut rec = Recorder::new(renderer.as_mut());
-                            let r = run_trial(&mut scene, m.label(), aff, &opts, &mut rec)?;
-                            write_outputs(&dir, &scene, &r, &rec, false)?;
-                            Ok(r)
+                            logged_trial(&dir, &mut scene, m.label(), aff, &opts, renderer.as_mut(), false)
                         });
                         match result {
                             Ok(r) => {

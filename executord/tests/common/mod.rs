@@ -138,25 +138,7 @@ pub fn execute(c: &Client, id: &str) -> Reply {
     c.post(&format!("/v1/plans/{id}/execute"), &json!({})).unwrap()
 }
 
-/// The Python with the reference mcap reader (set-up's venv; `make test` exports it).
-pub fn mcap_python() -> String {
-    let p = std::env::var("RAAP_MCAP_PYTHON").unwrap_or_else(|_| {
-        let home = std::env::var("RAAP_HOME").unwrap_or_else(|_| format!("{}/../.raap", env!("CARGO_MANIFEST_DIR")));
-        format!("{home}/cache/venv-mcap/bin/python")
-    });
-    assert!(std::path::Path::new(&p).exists(), "{p}: no MCAP venv (run `make setup`, or set RAAP_MCAP_PYTHON)");
-    p
-}
-
-/// Runs tests/mcap_check.py on `path` (`--partial` for a cut file).
+/// Validates `path` with the reference Python reader (`--partial` for a cut file).
 pub fn mcap_check(path: &std::path::Path, partial: bool) -> Value {
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/mcap_check.py");
-    let mut cmd = std::process::Command::new(mcap_python());
-    cmd.arg(script);
-    if partial {
-        cmd.arg("--partial");
-    }
-    let out = cmd.arg(path).output().unwrap();
-    assert!(out.status.success(), "mcap_check {}: {}", path.display(), String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap()
+    raap_mcaplog::check::check(path, partial).unwrap()
 }

@@ -174,3 +174,21 @@ pub fn scene_update(
     }
     json!({"deletions": [], "entities": [Value::Object(env), Value::Object(path)]})
 }
+
+/// The rotation taking +x to `d` (Foxglove draws arrows and poses along +x), as x, y, z, w.
+pub fn arrow_rotation(d: [f64; 3]) -> [f64; 4] {
+    let d = nalgebra::Vector3::from(d);
+    let q = nalgebra::UnitQuaternion::rotation_between(&nalgebra::Vector3::x(), &d).unwrap_or_else(|| {
+        nalgebra::UnitQuaternion::from_axis_angle(&nalgebra::Vector3::z_axis(), std::f64::consts::PI)
+    });
+    [q.i, q.j, q.k, q.w]
+}
+
+/// A row-major 4×4 rigid transform as (translation m, rotation x, y, z, w).
+pub fn transform_parts(m: &[[f64; 4]; 4]) -> ([f64; 3], [f64; 4]) {
+    let rot = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(
+        m[0][0], m[0][1], m[0][2], m[1][0], m[1][1], m[1][2], m[2][0], m[2][1], m[2][2],
+    ));
+    let q = nalgebra::UnitQuaternion::from_rotation_matrix(&rot);
+    ([m[0][3], m[1][3], m[2][3]], [q.i, q.j, q.k, q.w])
+}
