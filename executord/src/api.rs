@@ -124,6 +124,7 @@ pub fn router(app: App) -> Router {
         .route("/v1/state/stream", get(stream))
         .route("/v1/envelope", get(envelope))
         .route("/v1/camera", get(camera))
+        .route("/v1/gripper", post(gripper))
         .route("/v1/plans/{id}", get(get_plan))
         .route_layer(middleware::from_fn_with_state(app.clone(), need_read));
     let command = Router::new()
@@ -369,6 +370,23 @@ async fn perceive(app: &App, rid: &RequestId, req: PlanRequest) -> Result<(PlanR
         motion_m,
     };
     Ok((req, found.summary))
+}
+
+/// A hand command (homing, move, grasp, stop) from the lease holder, while the arm is idle.
+async fn gripper(
+    State(app): State<App>,
+    Extension(rid): Extension<RequestId>,
+    Extension(who): Extension<Principal>,
+    headers: HeaderMap,
+    Json(body): Json<Value>,
+) -> ApiResult {
+    require_lease(&app, &rid, &who, &headers)?;
+    let cmd: crate::backend::gripper::GripperCommand = serde_json::from_value(body)
+        .map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("gripper command: {e}")))?;
+    cmd.check().map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("gripper command: {e}")))?;
+    refuse_while_executing(&app, &rid)?;
+    let view = ask(&app, &rid, move |reply| Command::Gripper { cmd, reply }).await?;
+    Ok(Json(json!({"gripper": view, "request_id": rid.0})))
 }
 
 fn no_plan(rid: &RequestId, id: &str) -> ApiError {

@@ -35,6 +35,10 @@ pub enum Command {
     Camera {
         reply: oneshot::Sender<Result<crate::backend::CameraView, BackendError>>,
     },
+    Gripper {
+        cmd: crate::backend::gripper::GripperCommand,
+        reply: oneshot::Sender<Result<crate::backend::gripper::GripperView, BackendError>>,
+    },
 }
 
 /// Settings of the robot thread.
@@ -241,6 +245,11 @@ pub fn run(mut backend: Box<dyn Backend>, shared: Arc<Shared>, rx: mpsc::Receive
         match cmd {
             Command::Camera { reply } => {
                 let _ = reply.send(backend.camera());
+            }
+            Command::Gripper { cmd, reply } => {
+                let r = refuse_unless_idle(&shared).and_then(|_| backend.gripper(&cmd));
+                tracing::info!(command = ?cmd, result = ?r, "gripper");
+                let _ = reply.send(r);
             }
             Command::Plan { id, request_id, req, reply } => {
                 let r = refuse_unless_idle(&shared).and_then(|_| {

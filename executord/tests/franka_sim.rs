@@ -34,12 +34,18 @@ struct Sim {
 
 impl Sim {
     fn start() -> Sim {
+        Self::start_with(None)
+    }
+
+    /// With the Franka Hand's gripper server holding a virtual object `object_width_m` wide.
+    fn start_with(object_width_m: Option<f64>) -> Sim {
         let py = env_path("RAAP_FRANKA_SIM_PYTHON", "cache/venv-franka-sim/bin/python");
         let model = env_path("RAAP_FR3_MJCF", "cache/venv-franka-sim/fr3/fr3.xml");
         let port = free_port();
         let child = Command::new(&py)
             .arg(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/franka_sim_server.py"))
             .arg(port.to_string())
+            .args(object_width_m.map(|w| w.to_string()))
             .env("FR3_MJCF", &model)
             .stdout(Stdio::null())
             .spawn()
@@ -248,4 +254,38 @@ fn stalled_and_killed_daemons_on_franka_sim() {
     let rise = s["ee_m"][2].as_f64().unwrap() - z0;
     eprintln!("moved {rise:.4} m of 0.05 m: {}", s["episode"]["outcome"]);
     assert!(rise > 0.025, "moved {rise} m of 0.05 m: {s:#}");
+}
+
+#[test]
+fn the_franka_hand_homes_moves_and_grasps_through_the_api() {
+    // franka-sim's kinematic hand with a 3 cm object between the fingers (its gripper port is fixed: 1338).
+    let sim = Sim::start_with(Some(0.03));
+    let dir = tempfile::tempdir().unwrap();
+    let d = start_daemon(&sim, dir.path(), None);
+    let mut c = Client::new(d.addr, Some(&d.token));
+    // Without the lease: refused, the hand untouched.
+    let r = c.post("/v1/gripper", &json!({"action": "homing"})).unwrap();
+    assert_eq!(r.status, 409, "{}", r.body);
+    assert_eq!(c.acquire_lease("hand").unwrap().status, 200);
+    let hand = |c: &Client, body: Value| {
+        let r = c.post("/v1/gripper", &body).unwrap();
+        assert_eq!(r.status, 200, "{body}: {}", r.body);
+        r.body["gripper"].clone()
+    };
+    let g = hand(&c, json!({"action": "homing"}));
+    assert_eq!(g["succeeded"], json!(true), "{g}");
+    assert!(g["max_width_m"].as_f64().unwrap() > 0.07, "{g}");
+    let g = hand(&c, json!({"action": "move", "width_m": 0.06}));
+    assert!((g["width_m"].as_f64().unwrap() - 0.06).abs() < 0.005, "{g}");
+    assert_eq!(g["is_grasped"], json!(false), "{g}");
+    // The object is 3 cm: a grasp for 3 cm holds it; one for 1 cm (fingers stop at 3 cm) is unsuccessful.
+    let g = hand(&c, json!({"action": "grasp", "width_m": 0.03, "force_n": 20}));
+    assert_eq!((g["succeeded"].as_bool(), g["is_grasped"].as_bool()), (Some(true), Some(true)), "{g}");
+    hand(&c, json!({"action": "move", "width_m": 0.08}));
+    let g = hand(&c, json!({"action": "grasp", "width_m": 0.01, "force_n": 20}));
+    assert_eq!(g["succeeded"], json!(false), "{g}");
+    // Out of the hand's range: 400 naming the field, nothing sent.
+    let r = c.post("/v1/gripper", &json!({"action": "grasp", "width_m": 0.03, "force_n": 500})).unwrap();
+    assert_eq!(r.status, 400, "{}", r.body);
+    assert!(r.body["error"].as_str().unwrap().contains("force_n"), "{}", r.body);
 }

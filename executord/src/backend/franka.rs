@@ -4,6 +4,7 @@
 //! watch called every cycle. A stop brakes the commanded motion to rest over `brake_s`; the arm's own reflexes
 //! end a motion as `reflex: <names>`, a lost connection as `link_lost`; `recover` clears either.
 
+use super::gripper::{GripperCommand, GripperView};
 use super::{Backend, BackendError, CameraView, Cycle, CycleWatch, ExecEnd, Measured};
 use crate::plan::{GraspView, Plan, PlanRequest, Waypoint};
 use franka::{
@@ -33,6 +34,8 @@ struct Move {
 pub struct FrankaBackend {
     addr: String,
     robot: Option<Robot>,
+    /// The Franka Hand on the same host (gripper port 1338), when one answers.
+    hand: Option<franka::Gripper>,
     chain: Chain,
     plans: HashMap<String, Move>,
     /// Average joint speed of a planned move (rad/s); its smoothstep peaks at 1.5×.
@@ -70,9 +73,19 @@ impl FrankaBackend {
     /// Connects to the arm (`host` or `host:port`).
     pub fn connect(addr: &str) -> Result<Self, BackendError> {
         let robot = Robot::new(addr, RealtimeConfig::Ignore).map_err(net)?;
+        // The hand listens on the arm's host, its own port: an arm without one still moves.
+        let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
+        let hand = match franka::Gripper::new(host) {
+            Ok(g) => Some(g),
+            Err(e) => {
+                tracing::info!(host, error = %e, "no Franka Hand: gripper commands are refused");
+                None
+            }
+        };
         let mut b = FrankaBackend {
             addr: addr.into(),
             robot: Some(robot),
+            hand,
             chain: Chain::fr3(),
             plans: HashMap::new(),
             joint_speed_rad_s: 0.3,
@@ -146,6 +159,32 @@ impl Backend for FrankaBackend {
             ee_m: ee.translation.vector.into(),
             ee_xyzw: xyzw(&ee.rotation),
         })
+    }
+
+    fn gripper(&mut self, cmd: &GripperCommand) -> Result<GripperView, BackendError> {
+        let hand = self.hand.as_ref().ok_or_else(|| {
+            BackendError::Unplannable(format!("no Franka Hand answered on {} (gripper port 1338)", self.addr))
+        })?;
+        cmd.check().map_err(BackendError::Unplannable)?;
+        let succeeded = match *cmd {
+            GripperCommand::Homing => hand.homing(),
+            GripperCommand::Move { width_m, speed_m_s } => hand.move_gripper(width_m, speed_m_s),
+            GripperCommand::Grasp { width_m, force_n, speed_m_s, epsilon_inner_m, epsilon_outer_m } => {
+                hand.grasp(width_m, speed_m_s, force_n, epsilon_inner_m, epsilon_outer_m)
+            }
+            GripperCommand::Stop => hand.stop(),
+        };
+        let succeeded = match succeeded {
+            Ok(ok) => ok,
+            // The hand's own "command failed" (e.g. a grasp that closed on nothing) is an answer, not a fault.
+            Err(FrankaError::Command(m)) => {
+                tracing::info!(command = ?cmd, reason = %m, "gripper command unsuccessful");
+                false
+            }
+            Err(e) => return Err(net(e)),
+        };
+        let s = hand.read_once().map_err(net)?;
+        Ok(GripperView { succeeded, width_m: s.width, max_width_m: s.max_width, is_grasped: s.is_grasped })
     }
 
     fn camera(&mut self) -> Result<CameraView, BackendError> {

@@ -2,6 +2,7 @@
 //! cycle of a motion (the envelope, the lease and the stop button act there).
 
 pub mod franka;
+pub mod gripper;
 pub mod mujoco;
 
 use crate::plan::{Plan, PlanRequest};
@@ -78,6 +79,13 @@ pub struct ExecEnd {
 }
 
 pub trait Backend {
+    /// A command for the hand alone (`POST /v1/gripper`).
+    fn gripper(&mut self, _cmd: &gripper::GripperCommand) -> Result<gripper::GripperView, BackendError> {
+        Err(BackendError::Unplannable(format!(
+            "the {} backend's gripper closes only as part of a plan's grasp",
+            self.kind()
+        )))
+    }
     /// `mujoco`, `franka`.
     fn kind(&self) -> &'static str;
     /// The robot's envelope name (`ur5e`, `fr3`).
