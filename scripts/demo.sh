@@ -73,4 +73,4 @@ echo "open it from Python (docs/analysts.md):"
 echo "  $py -c \"import lance; ds = lance.dataset('$(realpath "$out/raap.lance")'); print(ds.count_rows(), ds.schema.names)\""
 
 echo
-echo "demo outputs in $out/: sim/sheet.png, query_*.png, eval/results.md, eval/k_sweep.png, exec/table.md, exec/*/trial.png"
+echo "demo outputs in $out/: sim/sheet.png, query_*.png, eval/results.md, eval/k_sweep.png, exec/table.md, exec/*/trial.png, exec/*/episode.mcap (open in Foxglove)"
