@@ -22,6 +22,18 @@ pub const CREATED_BY_PLAN: &str = "raap.created_by_plan";
 /// Input units (episodes, sequences, pickles, shards) new to the pipeline run that committed the version.
 pub const UNITS_ADDED: &str = "raap.units_added";
 
+/// SHA-256 (hex) of the sorted, newline-joined `kind:id` units new to the run that committed the version: the
+/// set itself is in the memory manifest's `ingested_inputs`; this ties the version to exactly that set.
+pub const UNITS_SHA256: &str = "raap.units_sha256";
+
+/// The [`UNITS_SHA256`] value of `units`.
+pub fn units_digest(units: &[String]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut sorted: Vec<&str> = units.iter().map(String::as_str).collect();
+    sorted.sort_unstable();
+    format!("{:x}", Sha256::digest(sorted.join("\n").as_bytes()))
+}
+
 /// A run id from the clock and the pid: unique enough for humans, sortable by time.
 pub fn new_run_id() -> String {
     let now = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap_or_default();

@@ -233,12 +233,12 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
 
     // Loaded only when there is something to ingest; the index reuses its text encoder.
     let mut models = None;
+    let mut finished = Vec::new();
     if !plan.is_empty() {
         let models = &*models.insert(
             load_models(file.models.as_deref(), file.segmenter)
                 .map_err(|e| other("loading the models")(e.to_string()))?,
         );
-        let mut finished = Vec::new();
         for (i, new) in plan {
             let spec = &file.sources[i];
             let keys: Vec<String> = new.iter().map(|u| unit_key(spec.kind, u)).collect();
@@ -260,7 +260,7 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
         // The watermark: the finished units and this run, in the memory's own manifest.
         let meta = MemoryDir::open(&file.memory).map_err(PipelineError::memory(&file.memory))?.manifest().meta();
         let mut w = MemoryWriter::open(&file.memory, &meta).map_err(PipelineError::memory(&file.memory))?;
-        w.record_run(&run_id, finished);
+        w.record_run(&run_id, finished.iter().cloned());
         w.commit().map_err(PipelineError::memory(&file.memory))?;
         crash::point("run.after_watermark");
         summary.outcome = Outcome::Committed;
@@ -278,6 +278,9 @@ pub fn run(file: &PipelineFile, opts: &RunOptions) -> Result<RunSummary, RunErro
     if !state.current {
         let mut properties = std::collections::HashMap::new();
         properties.insert(props::UNITS_ADDED.to_string(), summary.new_episodes.to_string());
+        if !finished.is_empty() {
+            properties.insert(props::UNITS_SHA256.to_string(), props::units_digest(&finished));
+        }
         let p = dataset::publish(
             &file.memory,
             &loc,

@@ -180,6 +180,8 @@ pub fn commit(plan_path: &Path, part_rows: usize) -> Result<CommitSummary, Scale
     } else {
         let mut properties = std::collections::HashMap::new();
         properties.insert(props::UNITS_ADDED.to_string(), plan.units().to_string());
+        let units: Vec<String> = receipts.iter().flat_map(|r| r.units.iter().cloned()).collect();
+        properties.insert(props::UNITS_SHA256.to_string(), props::units_digest(&units));
         let opts = PublishOptions { run_id: Some(plan.plan_id.clone()), properties, ..Default::default() };
         let fragment_rows: usize = receipts.iter().map(|r| r.entries).sum();
         // The shards' files are exactly what the dataset lacks only if nothing was published since the plan.

@@ -118,6 +118,9 @@ fn ray_runs_four_shards_to_the_single_process_rows_and_retries_a_killed_shard() 
     let with_rows: Vec<_> = versions.iter().filter(publish).collect();
     assert_eq!(with_rows.len(), 1, "{versions:#?}");
     assert_eq!((with_rows[0].operation.as_str(), rows_added(with_rows[0])), ("Append", Some(want.len())));
+    // The version names the set of units it added: the digest of the memory manifest's record of them.
+    let units: Vec<String> = m.manifest().ingested_inputs.iter().cloned().collect();
+    assert_eq!(with_rows[0].properties.get("raap.units_sha256"), Some(&raap_pipelines::props::units_digest(&units)));
 
     // Afterwards the single-process run finds nothing new.
     let o = run(&f, &[], &[]);
