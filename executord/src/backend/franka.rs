@@ -34,7 +34,8 @@ struct Move {
 pub struct FrankaBackend {
     addr: String,
     robot: Option<Robot>,
-    /// The Franka Hand on the same host (gripper port 1338), when one answers.
+    /// The Franka Hand on the arm's host (gripper port 1338), connected at its first command: an arm without
+    /// a hand still moves, and the arm's own connection is never held up by it.
     hand: Option<franka::Gripper>,
     chain: Chain,
     plans: HashMap<String, Move>,
@@ -73,19 +74,10 @@ impl FrankaBackend {
     /// Connects to the arm (`host` or `host:port`).
     pub fn connect(addr: &str) -> Result<Self, BackendError> {
         let robot = Robot::new(addr, RealtimeConfig::Ignore).map_err(net)?;
-        // The hand listens on the arm's host, its own port: an arm without one still moves.
-        let host = addr.rsplit_once(':').map_or(addr, |(h, _)| h);
-        let hand = match franka::Gripper::new(host) {
-            Ok(g) => Some(g),
-            Err(e) => {
-                tracing::info!(host, error = %e, "no Franka Hand: gripper commands are refused");
-                None
-            }
-        };
         let mut b = FrankaBackend {
             addr: addr.into(),
             robot: Some(robot),
-            hand,
+            hand: None,
             chain: Chain::fr3(),
             plans: HashMap::new(),
             joint_speed_rad_s: 0.3,
@@ -162,10 +154,15 @@ impl Backend for FrankaBackend {
     }
 
     fn gripper(&mut self, cmd: &GripperCommand) -> Result<GripperView, BackendError> {
-        let hand = self.hand.as_ref().ok_or_else(|| {
-            BackendError::Unplannable(format!("no Franka Hand answered on {} (gripper port 1338)", self.addr))
-        })?;
         cmd.check().map_err(BackendError::Unplannable)?;
+        if self.hand.is_none() {
+            let host = self.addr.rsplit_once(':').map_or(self.addr.as_str(), |(h, _)| h);
+            let g = franka::Gripper::new(host).map_err(|e| {
+                BackendError::Unplannable(format!("no Franka Hand answered on {host} (gripper port 1338): {e}"))
+            })?;
+            self.hand = Some(g);
+        }
+        let hand = self.hand.as_ref().expect("connected above");
         let succeeded = match *cmd {
             GripperCommand::Homing => hand.homing(),
             GripperCommand::Move { width_m, speed_m_s } => hand.move_gripper(width_m, speed_m_s),
