@@ -285,6 +285,11 @@ async fn lease_release(
     Ok(Json(json!({"released": true, "request_id": rid.0})))
 }
 
+/// A request body as `T`, or 400 naming `what` and serde's reason.
+fn parse_body<T: serde::de::DeserializeOwned>(rid: &RequestId, body: Value, what: &str) -> Result<T, ApiError> {
+    serde_json::from_value(body).map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, rid, format!("{what}: {e}")))
+}
+
 async fn make_plan(
     State(app): State<App>,
     Extension(rid): Extension<RequestId>,
@@ -293,8 +298,7 @@ async fn make_plan(
     Json(body): Json<Value>,
 ) -> ApiResult {
     require_lease(&app, &rid, &who, &headers)?;
-    let req: PlanRequest = serde_json::from_value(body)
-        .map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("plan request: {e}")))?;
+    let req: PlanRequest = parse_body(&rid, body, "plan request")?;
     refuse_while_executing(&app, &rid)?;
     let (req, query) = match req {
         PlanRequest::Rgbd { .. } => {
@@ -381,8 +385,7 @@ async fn gripper(
     Json(body): Json<Value>,
 ) -> ApiResult {
     require_lease(&app, &rid, &who, &headers)?;
-    let cmd: crate::backend::gripper::GripperCommand = serde_json::from_value(body)
-        .map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("gripper command: {e}")))?;
+    let cmd: crate::backend::gripper::GripperCommand = parse_body(&rid, body, "gripper command")?;
     cmd.check().map_err(|e| ApiError::new(StatusCode::BAD_REQUEST, &rid, format!("gripper command: {e}")))?;
     refuse_while_executing(&app, &rid)?;
     let view = ask(&app, &rid, move |reply| Command::Gripper { cmd, reply }).await?;

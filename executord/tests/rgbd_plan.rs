@@ -89,7 +89,7 @@ fn an_rgbd_frame_and_a_task_are_planned_through_the_query_engine_executed_and_ju
     let task = Task::PickupMug;
     let perception = Perception::open(&task_memory(task), None, 3).unwrap();
     let seed = std::env::var("RAAP_TEST_SCENE_SEED").map_or(3, |s| s.parse().unwrap());
-    let d = Daemon::start_with(None, 30.0, 2.0, Some(perception), task, seed);
+    let d = Daemon::start_full(None, 30.0, 2.0, Some(perception), task, seed, None);
     let mut c = d.client(Some(&d.command));
     assert_eq!(c.acquire_lease("rgbd").unwrap().status, 200);
     let r = c.post("/v1/plans", &rgbd_request(&d, task.instruction())).unwrap();
@@ -126,7 +126,7 @@ fn an_rgbd_plan_without_a_memory_or_with_a_bad_depth_is_refused_naming_why() {
     drop(d);
 
     let perception = Perception::open(&task_memory(Task::PickupMug), None, 3).unwrap();
-    let d = Daemon::start_with(None, 30.0, 2.0, Some(perception), TASK, SEED);
+    let d = Daemon::start_full(None, 30.0, 2.0, Some(perception), TASK, SEED, None);
     let mut c = d.client(Some(&d.command));
     c.acquire_lease("rgbd").unwrap();
     // The colour PNG where the depth belongs: refused, naming the field and the encoding it expects.

@@ -28,22 +28,10 @@ pub const SEED: u64 = 3;
 impl Daemon {
     /// `speed`: simulated seconds per wall second.
     pub fn start(envelope: Option<Envelope>, lease_s: f64, speed: f64) -> Daemon {
-        Self::start_with(envelope, lease_s, speed, None, TASK, SEED)
+        Self::start_full(envelope, lease_s, speed, None, TASK, SEED, None)
     }
 
-    /// With a query engine for `rgbd` plans, on the scene of `task` and `seed`.
-    pub fn start_with(
-        envelope: Option<Envelope>,
-        lease_s: f64,
-        speed: f64,
-        perception: Option<Perception>,
-        task: Task,
-        seed: u64,
-    ) -> Daemon {
-        Self::start_full(envelope, lease_s, speed, perception, task, seed, None)
-    }
-
-    /// Every option: also HTTPS with `tls`.
+    /// Every option: a query engine for `rgbd` plans, the scene of `task` and `seed`, HTTPS with `tls`.
     pub fn start_full(
         envelope: Option<Envelope>,
         lease_s: f64,

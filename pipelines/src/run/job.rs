@@ -102,6 +102,8 @@ pub(crate) fn other(what: &str) -> impl FnOnce(String) -> RunError + '_ {
 /// read), and whether `run_id` committed one of its versions.
 pub(crate) struct DatasetState {
     pub version: Option<u64>,
+    /// Rows of the latest version (0 without a dataset).
+    pub rows: usize,
     pub current: bool,
     pub has_run: bool,
 }
@@ -113,9 +115,10 @@ pub(crate) async fn dataset_state(
 ) -> Result<DatasetState> {
     let rows = memory.map_or(0, |m| m.manifest().rows);
     let Some(ds) = dataset::open_if_exists(loc).await? else {
-        return Ok(DatasetState { version: None, current: memory.is_some() && rows == 0, has_run: false });
+        return Ok(DatasetState { version: None, rows: 0, current: memory.is_some() && rows == 0, has_run: false });
     };
-    let mut current = memory.is_some() && ds.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))? == rows;
+    let ds_rows = ds.count_rows(None).await.map_err(PipelineError::lance(&loc.uri))?;
+    let mut current = memory.is_some() && ds_rows == rows;
     if current {
         let want_tasks = memory.and_then(|m| m.manifest().tasks.as_ref()).map_or(0, |t| t.rows);
         let tasks = match dataset::open_if_exists(&loc.tasks()).await? {
@@ -128,7 +131,7 @@ pub(crate) async fn dataset_state(
         Some(id) => dataset::versions(&ds).await?.iter().any(|v| v.run_id() == Some(id)),
         None => false,
     };
-    Ok(DatasetState { version: Some(ds.version().version), current, has_run })
+    Ok(DatasetState { version: Some(ds.version().version), rows: ds_rows, current, has_run })
 }
 
 pub(crate) fn open_memory(path: &Path) -> Result<Option<MemoryDir>> {

@@ -189,7 +189,7 @@ pub fn commit(plan_path: &Path, part_rows: usize) -> Result<CommitSummary, Scale
             && plan.base_dataset_current
             && state.version == Some(plan.base_dataset_version)
             && receipts.iter().all(|r| r.filtered_against == plan.base_memory_manifest_sha256)
-            && dataset_rows(&loc)? + fragment_rows == memory.manifest().rows;
+            && state.rows + fragment_rows == memory.manifest().rows;
         let report = if as_planned {
             summary.shard_files_committed = true;
             let fragments = receipts.into_iter().flat_map(|r| r.fragments).collect();
@@ -209,13 +209,4 @@ pub fn commit(plan_path: &Path, part_rows: usize) -> Result<CommitSummary, Scale
     }
     summary.seconds = t0.elapsed().as_secs_f64();
     Ok(summary)
-}
-
-fn dataset_rows(loc: &crate::DatasetLocation) -> Result<usize, ScaleError> {
-    Ok(crate::rt::block_on(async {
-        match dataset::open_if_exists(loc).await? {
-            Some(ds) => ds.count_rows(None).await.map_err(PipelineError::lance(&loc.uri)),
-            None => Ok(0),
-        }
-    })?)
 }
