@@ -9,6 +9,7 @@ pub mod auth;
 pub mod backend;
 pub mod client;
 pub mod envelope;
+pub mod http;
 pub mod perceive;
 pub mod plan;
 pub mod robot;

@@ -50,7 +50,8 @@ pub struct Perceived {
     pub summary: Value,
 }
 
-fn png(field: &'static str, b64: &str) -> Result<image::DynamicImage, PerceiveError> {
+/// A request's base64 PNG field decoded, or an input error naming the field.
+pub fn decode_png_field(field: &'static str, b64: &str) -> Result<image::DynamicImage, PerceiveError> {
     let bytes = base64::engine::general_purpose::STANDARD
         .decode(b64.trim())
         .map_err(|e| PerceiveError::Input { field, reason: format!("not base64: {e}") })?;
@@ -75,9 +76,9 @@ impl Perception {
     }
 
     pub fn perceive(&self, r: &RgbdInput) -> Result<Perceived, PerceiveError> {
-        let image = png("rgb_png_base64", r.rgb_png_base64)?.into_rgb8();
+        let image = decode_png_field("rgb_png_base64", r.rgb_png_base64)?.into_rgb8();
         let (w, h) = image.dimensions();
-        let depth = png("depth_png_base64", r.depth_png_base64)?;
+        let depth = decode_png_field("depth_png_base64", r.depth_png_base64)?;
         if !matches!(depth.color(), image::ColorType::L16) {
             return Err(PerceiveError::Input {
                 field: "depth_png_base64",
@@ -92,7 +93,7 @@ impl Perception {
             });
         }
         let region = match r.mask_png_base64 {
-            Some(m) => Region::Mask(png("mask_png_base64", m)?.into_luma8()),
+            Some(m) => Region::Mask(decode_png_field("mask_png_base64", m)?.into_luma8()),
             None => Region::Segment,
         };
         let [fx, fy, cx, cy] = r.intrinsics;

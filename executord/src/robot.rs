@@ -233,6 +233,9 @@ pub fn run(mut backend: Box<dyn Backend>, shared: Arc<Shared>, rx: mpsc::Receive
     let names = backend.joint_names();
     let env = shared.envelope.clone();
     loop {
+        if shared.closing.load(Ordering::SeqCst) {
+            break;
+        }
         let cmd = match rx.recv_timeout(o.idle_refresh) {
             Ok(cmd) => cmd,
             Err(mpsc::RecvTimeoutError::Disconnected) => break,

@@ -45,12 +45,21 @@ pub struct Running {
     pub shared: Arc<Shared>,
     shutdown: Option<tokio::sync::oneshot::Sender<()>>,
     pub task: tokio::task::JoinHandle<()>,
+    robot: Option<std::thread::JoinHandle<()>>,
 }
 
 impl Running {
+    /// Stops serving, stops any motion (the arm holds) and waits for the robot thread to end.
     pub fn shutdown(&mut self) {
         if let Some(tx) = self.shutdown.take() {
             let _ = tx.send(());
+        }
+        self.shared.closing.store(true, std::sync::atomic::Ordering::SeqCst);
+        if self.shared.state.lock().expect("state lock").mode == crate::state::Mode::Executing {
+            self.shared.request_stop("the daemon is shutting down", false);
+        }
+        if let Some(robot) = self.robot.take() {
+            let _ = robot.join();
         }
     }
 }
@@ -97,7 +106,7 @@ pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Runn
     let envelope_given = o.envelope;
     let robot_opts = o.robot;
     let lease_period = o.lease_period;
-    std::thread::Builder::new()
+    let robot = std::thread::Builder::new()
         .name("robot".into())
         .spawn(move || {
             let mut backend = match make_backend() {
@@ -177,19 +186,14 @@ pub async fn serve(o: ServeOptions, make_backend: BackendFactory) -> Result<Runn
         let stop = async {
             let _ = stop_rx.await;
         };
-        let r = match acceptor {
+        match acceptor {
             Some(acceptor) => {
-                axum::serve(crate::tls::TlsListener { tcp: listener, acceptor }, router(app))
-                    .with_graceful_shutdown(stop)
-                    .await
+                crate::http::serve(crate::tls::TlsListener { tcp: listener, acceptor }, router(app), stop).await
             }
-            None => axum::serve(listener, router(app)).with_graceful_shutdown(stop).await,
-        };
-        wd.abort();
-        if let Err(e) = r {
-            tracing::error!(error = %e, "server");
+            None => crate::http::serve(listener, router(app), stop).await,
         }
+        wd.abort();
     });
     tracing::info!(%addr, tls = o.tls.is_some(), "listening");
-    Ok(Running { addr, shared, shutdown: Some(stop_tx), task })
+    Ok(Running { addr, shared, shutdown: Some(stop_tx), task, robot: Some(robot) })
 }

@@ -100,6 +100,9 @@ pub struct Shared {
     pub envelope: Envelope,
     pub backend_calls: AtomicU64,
     pub lease_period: Duration,
+    /// Set when the daemon shuts down: the robot thread stops any motion and ends, so the process never exits
+    /// with it still inside the backend (MuJoCo and the renderer free their memory at exit).
+    pub closing: AtomicBool,
     counter: AtomicU64,
 }
 
@@ -115,6 +118,7 @@ impl Shared {
             plans: Mutex::new(HashMap::new()),
             envelope,
             backend_calls: AtomicU64::new(0),
+            closing: AtomicBool::new(false),
             lease_period,
             counter: AtomicU64::new(0),
         })

@@ -33,8 +33,22 @@ pub struct NpyArray {
 pub fn read_npy_f64(path: &Path) -> Result<NpyArray, NpyError> {
     let bytes = std::fs::read(path).map_err(|source| NpyError::Io { path: path.to_path_buf(), source })?;
     let format = |source| NpyError::Format { path: path.to_path_buf(), source };
-    let file = NpyFile::new(&bytes[..]).map_err(format)?;
+    check_header_len(&bytes).map_err(|reason| NpyError::Invalid { path: path.to_path_buf(), reason })?;
+    // npyz multiplies the header's shape unchecked (a debug build panics on overflow; the fuzzers found it):
+    // a panic while parsing is this file's error.
+    let file = std::panic::catch_unwind(|| NpyFile::new(&bytes[..]))
+        .map_err(|_| NpyError::Invalid { path: path.to_path_buf(), reason: "header shape overflows".into() })?
+        .map_err(format)?;
     let shape: Vec<usize> = file.shape().iter().map(|&d| d as usize).collect();
+    // The shape comes from the file: checked against the file's size before anything is reserved for it
+    // (a float is at least 4 bytes), so a damaged header is an error, not a multi-gigabyte allocation.
+    let values = shape.iter().try_fold(1usize, |n, &d| n.checked_mul(d));
+    if values.is_none_or(|n| n.saturating_mul(4) > bytes.len()) {
+        return Err(NpyError::Invalid {
+            path: path.to_path_buf(),
+            reason: format!("shape {shape:?} needs more data than the file's {} bytes", bytes.len()),
+        });
+    }
     let order = file.order();
     let data: Vec<f64> = match file.try_data::<f64>() {
         Ok(reader) => reader.collect::<io::Result<_>>().map_err(format)?,
@@ -53,6 +67,22 @@ pub fn read_npy_f64(path: &Path) -> Result<NpyArray, NpyError> {
     }
     let data = if order == Order::Fortran && shape.len() > 1 { fortran_to_c(&data, &shape) } else { data };
     Ok(NpyArray { shape, data })
+}
+
+/// The header length the file claims, checked against its size: npyz reserves that many bytes before it reads
+/// them, so a damaged length field would be a gigabytes-long allocation.
+fn check_header_len(bytes: &[u8]) -> Result<(), String> {
+    let field = match bytes.get(6) {
+        Some(1) => bytes.get(8..10).map(|b| usize::from(u16::from_le_bytes([b[0], b[1]]))),
+        Some(2 | 3) => bytes.get(8..12).map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize),
+        // Not a version npyz reads: its own error names it.
+        _ => return Ok(()),
+    };
+    match field {
+        Some(len) if len <= bytes.len() => Ok(()),
+        Some(len) => Err(format!("header length {len} is past the end of the {}-byte file", bytes.len())),
+        None => Err(format!("truncated: {} bytes, no header length", bytes.len())),
+    }
 }
 
 /// Writes a float64 array (C order, `<f8`), atomically.

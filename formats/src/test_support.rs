@@ -11,3 +11,6 @@ pub fn numpy_python() -> String {
         .find(|py| Command::new(py).args(["-c", "import numpy"]).output().is_ok_and(|o| o.status.success()))
         .expect("no Python with numpy: run `make setup` and set RAAP_NUMPY_PYTHON=.raap/cache/venv-onnx/bin/python")
 }
+
+/// A synthetic DROID episode with known geometry, for the formats' tests and the fuzzers' seeds.
+pub mod synthetic;

@@ -287,7 +287,9 @@ impl Index {
         std::fs::create_dir_all(&gen_dir).map_err(IndexError::io(&gen_dir))?;
         let write = |name: &str, bytes: &[u8]| -> Result<()> {
             let path = gen_dir.join(name);
-            std::fs::write(&path, bytes).map_err(IndexError::io(&path))
+            std::fs::write(&path, bytes).map_err(IndexError::io(&path))?;
+            raap_schemas::crash::step(&format!("index file {}", path.display()));
+            Ok(())
         };
         write(VECTORS, bytemuck::cast_slice(self.vectors.as_slice()))?;
         write(IDS, self.ids.join("\n").as_bytes())?;

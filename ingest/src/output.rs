@@ -95,8 +95,8 @@ fn write_rejects(root: &Path, records: &[RejectRecord]) -> std::io::Result<()> {
 pub enum OutputError {
     #[error(transparent)]
     Schema(#[from] SchemaError),
-    #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    #[error("{}: {error}", path.display())]
+    Io { path: PathBuf, error: std::io::Error },
 }
 
 /// A memory folder open for adding entries.
@@ -137,7 +137,7 @@ impl MemoryOut {
             }
         }
         let old_rejects =
-            read_rejects(root).map_err(|source| OutputError::Io { path: root.join(REJECTS_FILE), source })?;
+            read_rejects(root).map_err(|source| OutputError::Io { path: root.join(REJECTS_FILE), error: source })?;
         Ok(Self {
             root: root.to_path_buf(),
             meta: meta.clone(),
@@ -201,7 +201,7 @@ impl MemoryOut {
         }
         let merged = merge_rejects(self.old_rejects.clone(), &self.touched, &self.rejects);
         write_rejects(&self.root, &merged)
-            .map_err(|source| OutputError::Io { path: self.root.join(REJECTS_FILE), source })
+            .map_err(|source| OutputError::Io { path: self.root.join(REJECTS_FILE), error: source })
     }
 
     fn commit_memory(&mut self) -> Result<(), OutputError> {

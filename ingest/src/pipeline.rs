@@ -55,10 +55,17 @@ impl Default for IngestOptions {
     }
 }
 
+/// The message already holds the cause (and the file): no `source`, so `{:#}` chains print it once.
 #[derive(Debug, thiserror::Error)]
 pub enum IngestError {
     #[error("memory folder: {0}")]
-    Output(#[from] OutputError),
+    Output(OutputError),
+}
+
+impl From<OutputError> for IngestError {
+    fn from(e: OutputError) -> Self {
+        IngestError::Output(e)
+    }
 }
 
 struct Work {

@@ -8,7 +8,7 @@
 //! - [`scale`]: the same run split for a cluster: `plan` → `write-shard` × N (Ray, SLURM, Kubernetes) → `commit`.
 //! - [`location`]: local paths and object-store URIs (`s3://…`) with their storage options.
 
-pub mod crash;
+pub use raap_schemas::crash;
 pub mod dataset;
 mod error;
 pub mod location;

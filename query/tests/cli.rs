@@ -14,27 +14,7 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
-struct Fixture {
-    _dir: tempfile::TempDir,
-    memory: String,
-    query: String,
-    root: std::path::PathBuf,
-}
-
-fn fixture() -> Fixture {
-    let dir = tempfile::tempdir().unwrap();
-    let memory = common::build(dir.path());
-    // The query: the coffee photo flipped, so its own entry is the nearest but not identical.
-    let q = image::imageops::flip_horizontal(&common::photo("coffee.png"));
-    let query = dir.path().join("query.png");
-    q.save(&query).unwrap();
-    Fixture {
-        root: dir.path().to_path_buf(),
-        memory: memory.display().to_string(),
-        query: query.display().to_string(),
-        _dir: dir,
-    }
-}
+use common::{Fixture, fixture};
 
 /// The one-shot query of these tests: the fixture's photo, "pick up the cup", K = 2, a box around the mug.
 fn cup_query(f: &Fixture) -> Vec<&str> {

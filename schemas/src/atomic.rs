@@ -21,8 +21,11 @@ where
     let result = write(&mut file).and_then(|value| {
         file.sync_all()?;
         drop(file);
+        // The crash drills stop here with the temp file complete and the target still old, and just after.
+        crate::crash::step(&format!("write_atomic {} (written, not renamed)", tmp.display()));
         fs::rename(&tmp, path)?;
         sync_dir(path)?;
+        crate::crash::step(&format!("write_atomic {} (renamed)", path.display()));
         Ok(value)
     });
     if result.is_err() {

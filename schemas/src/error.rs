@@ -37,6 +37,11 @@ pub enum SchemaError {
     #[error("I/O: {0}")]
     Io(#[from] std::io::Error),
 
+    /// The Parquet/Arrow reader panicked on a damaged file (arrow-ipc does on some schema bytes): the file is
+    /// refused like any other corrupt one.
+    #[error("corrupt file: the Parquet reader failed on it ({0})")]
+    ReaderPanic(String),
+
     /// Wraps any error with the file it concerns; `inner` is kept matchable.
     #[error("{}: {inner}", path.display())]
     InFile { path: PathBuf, inner: Box<SchemaError> },

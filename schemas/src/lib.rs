@@ -7,6 +7,7 @@
 mod arrays;
 pub mod atomic;
 mod columns;
+pub mod crash;
 mod entry;
 mod error;
 pub mod fixtures;

@@ -105,9 +105,18 @@ impl MemoryDir {
 
     /// Reads every entry of the memory, in manifest order, checking each file's checksum and row count.
     pub fn entries(&self) -> Result<Vec<MemoryEntry>, SchemaError> {
-        let mut all = Vec::with_capacity(self.manifest.rows);
+        // No capacity from the manifest's row count: it is read from a file, and a damaged one must not reserve
+        // terabytes. The count is checked against what the parts hold instead.
+        let mut all = Vec::new();
         for f in &self.manifest.files {
             all.extend(self.read_part(f)?);
+        }
+        if all.len() != self.manifest.rows {
+            return Err(SchemaError::Metadata {
+                key: "manifest.json",
+                reason: format!("says {} rows, its files hold {}", self.manifest.rows, all.len()),
+            }
+            .in_file(self.root.join("manifest.json")));
         }
         Ok(all)
     }

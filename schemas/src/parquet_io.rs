@@ -39,11 +39,26 @@ fn write_batch(path: &Path, batch: &RecordBatch) -> Result<(), SchemaError> {
 }
 
 /// Reads all batches of `path` and the file's Arrow schema (which carries our metadata).
+///
+/// arrow-rs panics on some damaged files instead of erring (the fuzzers found `unimplemented!` in arrow-ipc's
+/// schema decoding): a panic is caught here and becomes this file's error, so one corrupt part never takes
+/// down a reader serving many.
 fn read_batches(path: &Path) -> Result<(Schema, Vec<RecordBatch>), SchemaError> {
-    let builder = ParquetRecordBatchReaderBuilder::try_new(File::open(path)?)?;
-    let schema = builder.schema().as_ref().clone();
-    let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
-    Ok((schema, batches))
+    let file = File::open(path)?;
+    let read = move || -> Result<(Schema, Vec<RecordBatch>), SchemaError> {
+        let builder = ParquetRecordBatchReaderBuilder::try_new(file)?;
+        let schema = builder.schema().as_ref().clone();
+        let batches = builder.build()?.collect::<Result<Vec<_>, _>>()?;
+        Ok((schema, batches))
+    };
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(read)).unwrap_or_else(|payload| {
+        let msg = payload
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| payload.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "panic".into());
+        Err(SchemaError::ReaderPanic(msg))
+    })
 }
 
 /// Validates `entries` and writes them with `meta` to a zstd Parquet file, replacing `path` atomically.

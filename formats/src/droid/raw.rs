@@ -64,7 +64,10 @@ fn metadata_file(dir: &Path) -> Result<PathBuf, String> {
     }
 }
 
-fn rows<const N: usize>(file: &hdf5_metno::File, path: &str) -> Result<Vec<[f64; N]>, String> {
+/// Most bytes a dataset may claim per byte of the file: deflate, HDF5's usual filter, packs at most ~1032:1.
+const MAX_EXPANSION: u64 = 1032;
+
+fn rows<const N: usize>(file: &hdf5_metno::File, file_bytes: u64, path: &str) -> Result<Vec<[f64; N]>, String> {
     let ds = file.dataset(path).map_err(|e| format!("missing dataset: {e}"))?;
     let shape = ds.shape();
     let ok = match shape.as_slice() {
@@ -74,6 +77,12 @@ fn rows<const N: usize>(file: &hdf5_metno::File, path: &str) -> Result<Vec<[f64;
     };
     if !ok {
         return Err(format!("shape {shape:?}, expected [T, {N}]"));
+    }
+    // The shape is read from the file, and hdf5 reserves it before reading: a damaged one must be an error,
+    // not a petabyte allocation (the fuzzers found one).
+    let need = (ds.size() as u64).saturating_mul(8);
+    if need > file_bytes.saturating_mul(MAX_EXPANSION) {
+        return Err(format!("shape {shape:?} needs {need} bytes, more than the {file_bytes}-byte file can hold"));
     }
     let values: Vec<f64> = ds.read_raw().map_err(|e| format!("read as f64: {e}"))?;
     Ok(values.chunks_exact(N).map(|c| c.try_into().expect("N values")).collect())
@@ -102,14 +111,16 @@ pub fn read_raw_episode(dir: &Path, camera: ExteriorCamera) -> Result<RawEpisode
     }
     let h5_path = dir.join(h5::TRAJECTORY_FILE);
     let file = hdf5_metno::File::open(&h5_path).map_err(|e| fail(h5::TRAJECTORY_FILE, format!("cannot open: {e}")))?;
-    let gripper_position: Vec<f64> = rows::<1>(&file, h5::GRIPPER_POSITION)
+    let file_bytes = std::fs::metadata(&h5_path).map(|m| m.len()).unwrap_or(0);
+    let gripper_position: Vec<f64> = rows::<1>(&file, file_bytes, h5::GRIPPER_POSITION)
         .map_err(|e| fail(h5::GRIPPER_POSITION, e))?
         .into_iter()
         .map(|r| r[0])
         .collect();
-    let cartesian_position = rows::<6>(&file, h5::CARTESIAN_POSITION).map_err(|e| fail(h5::CARTESIAN_POSITION, e))?;
+    let cartesian_position =
+        rows::<6>(&file, file_bytes, h5::CARTESIAN_POSITION).map_err(|e| fail(h5::CARTESIAN_POSITION, e))?;
     let extr_path = h5::camera_extrinsics_left(&serial);
-    let extrinsics = match rows::<6>(&file, &extr_path) {
+    let extrinsics = match rows::<6>(&file, file_bytes, &extr_path) {
         Ok(r) => r,
         Err(e) if !file.link_exists(&extr_path) => match pose_from_json(&metadata, extr_key) {
             Some(p) => {

@@ -3,6 +3,7 @@
 
 mod analysts;
 mod deploy;
+mod drills;
 mod publish;
 mod run;
 mod s3;

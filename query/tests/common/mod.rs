@@ -99,3 +99,26 @@ pub fn build(dir: &Path) -> PathBuf {
     save_checkpoint(&memory.join("checkpoint"), &model, &ckpt).unwrap();
     memory
 }
+
+/// A built memory in a temp folder and a query image: the coffee photo flipped, so its own entry is the
+/// nearest but not identical.
+pub struct Fixture {
+    pub _dir: tempfile::TempDir,
+    pub memory: String,
+    pub query: String,
+    pub root: PathBuf,
+}
+
+pub fn fixture() -> Fixture {
+    let dir = tempfile::tempdir().unwrap();
+    let memory = build(dir.path());
+    let q = image::imageops::flip_horizontal(&photo("coffee.png"));
+    let query = dir.path().join("query.png");
+    q.save(&query).unwrap();
+    Fixture {
+        root: dir.path().to_path_buf(),
+        memory: memory.display().to_string(),
+        query: query.display().to_string(),
+        _dir: dir,
+    }
+}

@@ -88,6 +88,15 @@ enum Cmd {
         engine: EngineArgs,
         #[arg(long)]
         socket: PathBuf,
+        /// A client silent this long mid-request (or idle between requests) is disconnected (s).
+        #[arg(long, default_value_t = 30.0)]
+        read_timeout_s: f64,
+        /// Longest request line accepted (bytes).
+        #[arg(long, default_value_t = 1 << 20)]
+        max_request_bytes: usize,
+        /// Clients connected at once; one more is told the server is busy.
+        #[arg(long, default_value_t = 64)]
+        max_clients: usize,
     },
     /// Send one query to a serving engine.
     Ask {
@@ -197,9 +206,16 @@ fn main() -> ExitCode {
                 }
                 emit(cli.out, &answer, render)
             }
-            Some(Cmd::Serve { engine, socket }) => {
+            Some(Cmd::Serve { engine, socket, read_timeout_s, max_request_bytes, max_clients }) => {
+                anyhow::ensure!(read_timeout_s > 0.0, UsageError("--read-timeout-s must be positive".into()));
+                let limits = serve::Limits {
+                    max_request_bytes,
+                    read_timeout: std::time::Duration::from_secs_f64(read_timeout_s),
+                    max_clients,
+                };
                 let engine = Engine::open(&engine.options()?)?;
-                serve::serve(&engine, &socket, None).with_context(|| format!("serving on {}", socket.display()))
+                serve::serve(&engine, &socket, None, &limits)
+                    .with_context(|| format!("serving on {}", socket.display()))
             }
             Some(Cmd::Ask { socket, query }) => {
                 let reply = serve::ask(&socket, &query.files()?)
