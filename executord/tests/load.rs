@@ -10,6 +10,7 @@ mod common;
 
 use common::*;
 use raap_executord::client::{Client, Reply};
+use raap_geometry::stats::quantile;
 use serde_json::{Value, json};
 use std::io::{Read, Write};
 use std::net::TcpStream;
@@ -56,10 +57,6 @@ impl Tally {
         self.check(what, want, t, r.map(|r| r.status));
         body
     }
-}
-
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
 #[test]
@@ -204,11 +201,7 @@ fn eight_clients_with_attackers_every_reply_as_expected() {
     all.sort_by(f64::total_cmp);
     let wrong: Vec<&String> = tallies.iter().flat_map(|t| &t.wrong).collect();
     let third = rss.len() / 3;
-    let median = |v: &[f64]| {
-        let mut v = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
+    let median = |v: &[f64]| quantile(v, 0.5);
     let (mid, end) = (median(&rss[third..2 * third]), median(&rss[2 * third..]));
     eprintln!(
         "daemon load: {} requests from 8 clients in {seconds} s, p50 {:.1} ms, p99 {:.1} ms, max {:.0} ms; \

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
+use raap_geometry::stats::quantile;
 use serde_json::{Value, json};
 
 struct Server {
@@ -72,10 +73,6 @@ fn good_request(f: &common::Fixture, task: &str) -> Vec<u8> {
     r
 }
 
-fn quantile(sorted: &[f64], q: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
-}
-
 #[test]
 fn eight_clients_for_a_minute_no_failure_and_flat_memory() {
     let f = common::fixture();
@@ -125,11 +122,7 @@ fn eight_clients_for_a_minute_no_failure_and_flat_memory() {
     all.sort_by(f64::total_cmp);
     let failures: Vec<&String> = clients.iter().flat_map(|(_, _, f)| f).collect();
     let third = rss.len() / 3;
-    let median = |v: &[f64]| {
-        let mut v = v.to_vec();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
+    let median = |v: &[f64]| quantile(v, 0.5);
     let (rss_mid, rss_end) = (median(&rss[third..2 * third]), median(&rss[2 * third..]));
     eprintln!(
         "serve load: {} requests from 8 clients in {seconds} s, p50 {:.0} ms, p99 {:.0} ms, max {:.0} ms; \

@@ -321,8 +321,9 @@ fn read_intrinsics(seq: &SequenceDir, opts: &Hoi4dOptions, w: u32, h: u32) -> Re
         tracing::debug!(camera = %seq.id.camera, "no intrin.npy");
         return Ok(None);
     };
+    // The npy error names the file already: the episode is the sequence reading it.
     let k = npy::read_matrix3(&path)
-        .map_err(|e| EpisodeError::new(path.display().to_string(), "intrin.npy", e.to_string()))?;
+        .map_err(|e| EpisodeError::new(seq.dir.display().to_string(), "intrin.npy", e.to_string()))?;
     let intr = Intrinsics { fx: k[0][0], fy: k[1][1], cx: k[0][2], cy: k[1][2], width: w, height: h };
     if !intr.is_finite() || intr.fx <= 0.0 || intr.fy <= 0.0 {
         return Err(EpisodeError::new(path.display().to_string(), "intrin.npy", format!("not a camera matrix: {k:?}")));

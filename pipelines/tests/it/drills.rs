@@ -12,6 +12,7 @@ use std::time::Duration;
 
 use crate::run::{dataset_ids, farm, memory_contents, stderr};
 use crate::support::{copy_tree, pipeline_bin, sim_episode_dirs};
+use raap_pipelines::{DatasetLocation, dataset, rt};
 use raap_schemas::MemoryDir;
 
 fn bin(name: &str) -> PathBuf {
@@ -152,6 +153,55 @@ fn raw_episodes(work: &Path, range: std::ops::Range<usize>) {
     }
 }
 
+fn index_build(work: &Path) -> Command {
+    let mut c = Command::new(bin("raap-index"));
+    c.arg("build").arg("--memory").arg(work.join("memory"));
+    c
+}
+
+fn publish(work: &Path) -> Command {
+    let mut c = Command::new(pipeline_bin());
+    c.arg("publish").arg("--memory").arg(work.join("memory")).arg("--dataset").arg(work.join("raap.lance"));
+    c
+}
+
+fn succeed(mut c: Command) {
+    let o = c.output().unwrap();
+    assert!(o.status.success(), "{c:?}: {}", stderr(&o));
+}
+
+/// A working folder whose memory had two episodes when `then` ran on it (building an index, publishing),
+/// and has three now: the state a crashed rebuild or republish starts from.
+fn grown_after(then: fn(&Path) -> Command) -> tempfile::TempDir {
+    let base = tempfile::tempdir().unwrap();
+    raw_episodes(base.path(), 0..2);
+    succeed(ingest(base.path()));
+    succeed(then(base.path()));
+    raw_episodes(base.path(), 2..3);
+    succeed(ingest(base.path()));
+    base
+}
+
+/// The dataset's rows as text, sorted by entry id: ids, contacts, directions, tasks and the embedding's first
+/// values (what a converged republish must reproduce exactly, each row once).
+fn dataset_contents(path: &Path) -> String {
+    use arrow::util::display::array_value_to_string;
+    let loc = DatasetLocation::new(path.to_str().unwrap());
+    let cols = ["entry_id", "contact_frame_px", "direction", "task", "embedding_model"];
+    let batch = rt::block_on(async {
+        let ds = dataset::open(&loc, None).await.unwrap();
+        ds.scan().project(&cols).unwrap().try_into_batch().await.unwrap()
+    });
+    let mut rows: Vec<String> = (0..batch.num_rows())
+        .map(|i| {
+            let cells: Vec<String> = batch.columns().iter().map(|c| array_value_to_string(c, i).unwrap()).collect();
+            cells.join(" | ")
+        })
+        .collect();
+    rows.sort();
+    rows.join("\n")
+}
+
 fn contents(memory: &Path) -> String {
     format!("{:?}", memory_contents(memory))
 }
@@ -161,7 +211,7 @@ fn ingest_killed_at_every_step_converges() {
     // A memory of one episode exists; the run adds two more.
     let base = tempfile::tempdir().unwrap();
     raw_episodes(base.path(), 0..1);
-    assert!(ingest(base.path()).output().unwrap().status.success());
+    succeed(ingest(base.path()));
     let prepare = |w: &Path| {
         copy_tree(&base.path().join("memory"), &w.join("memory"));
         raw_episodes(w, 0..3);
@@ -175,42 +225,25 @@ fn ingest_killed_at_every_step_converges() {
 #[test]
 fn index_build_killed_at_every_step_converges() {
     // An index of two episodes exists; the memory has grown by a third.
-    let base = tempfile::tempdir().unwrap();
-    raw_episodes(base.path(), 0..2);
-    assert!(ingest(base.path()).output().unwrap().status.success());
-    let build = |w: &Path| {
-        let mut c = Command::new(bin("raap-index"));
-        c.arg("build").arg("--memory").arg(w.join("memory"));
-        c
-    };
-    assert!(build(base.path()).output().unwrap().status.success());
-    raw_episodes(base.path(), 2..3);
-    assert!(ingest(base.path()).output().unwrap().status.success());
+    let base = grown_after(index_build);
     let prepare = |w: &Path| copy_tree(&base.path().join("memory"), &w.join("memory"));
     let snapshot = |w: &Path| {
         let index = raap_index::Index::open(w.join("memory")).unwrap();
         let q: Vec<f32> = MemoryDir::open(w.join("memory")).unwrap().entries().unwrap()[0].embedding.clone();
         let hits = index.search_rows(&q, &[], 3, Default::default()).0;
-        format!("{} rows, top-3 {:?}", index.len(), hits.iter().map(|h| h.row).collect::<Vec<_>>())
+        // The vectors and ids files byte for byte (their CRC-32C); the graphs are built with random levels.
+        let h = raap_index::read_header(&w.join("memory")).unwrap();
+        let sums: Vec<_> = ["vectors.f32", "ids.txt", "task_rows.u32", "task_text.f32"].map(|f| h.files[f]).into();
+        format!("{} rows, {sums:?}, top-3 {:?}", index.len(), hits.iter().map(|h| h.row).collect::<Vec<_>>())
     };
-    let r = drill("raap-index build", &prepare, &build, &|w| index_consistent(&w.join("memory")), &snapshot);
+    let r = drill("raap-index build", &prepare, &index_build, &|w| index_consistent(&w.join("memory")), &snapshot);
     assert!(r.steps >= 4, "{r:?}");
 }
 
 #[test]
 fn publish_killed_at_every_step_converges() {
     // A dataset of two episodes exists; the memory has three.
-    let base = tempfile::tempdir().unwrap();
-    raw_episodes(base.path(), 0..2);
-    assert!(ingest(base.path()).output().unwrap().status.success());
-    let publish = |w: &Path| {
-        let mut c = Command::new(pipeline_bin());
-        c.arg("publish").arg("--memory").arg(w.join("memory")).arg("--dataset").arg(w.join("raap.lance"));
-        c
-    };
-    assert!(publish(base.path()).output().unwrap().status.success());
-    raw_episodes(base.path(), 2..3);
-    assert!(ingest(base.path()).output().unwrap().status.success());
+    let base = grown_after(publish);
     let prepare = |w: &Path| {
         copy_tree(&base.path().join("memory"), &w.join("memory"));
         copy_tree(&base.path().join("raap.lance"), &w.join("raap.lance"));
@@ -220,7 +253,7 @@ fn publish_killed_at_every_step_converges() {
         &prepare,
         &publish,
         &|w| dataset_consistent(&w.join("raap.lance"), &[2, 3]),
-        &|w| format!("{:?}", dataset_ids(&w.join("raap.lance"))),
+        &|w| dataset_contents(&w.join("raap.lance")),
     );
     assert!(r.steps >= 2, "{r:?}");
 }
@@ -243,7 +276,7 @@ fn pipeline_run_killed_at_every_step_converges() {
         index_consistent(&w.join("memory"))?;
         dataset_consistent(&w.join("raap.lance"), &[0, 2])
     };
-    let snapshot = |w: &Path| format!("{} {:?}", contents(&w.join("memory")), dataset_ids(&w.join("raap.lance")));
+    let snapshot = |w: &Path| format!("{}\n{}", contents(&w.join("memory")), dataset_contents(&w.join("raap.lance")));
     let r = drill("raap-pipeline run", &prepare, &run, &consistent, &snapshot);
     assert!(r.steps >= 6, "{r:?}");
 }
@@ -309,20 +342,9 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_version() {
     // The previous version: a memory of one episode with its index and dataset, on the small disk.
     let w = disk.0.join("work");
     raw_episodes(&w, 0..1);
-    assert!(ingest(&w).output().unwrap().status.success());
-    let index = |w: &Path| Command::new(bin("raap-index")).arg("build").arg("--memory").arg(w.join("memory")).output();
-    assert!(index(&w).unwrap().status.success());
-    let publish = |w: &Path| {
-        Command::new(pipeline_bin())
-            .arg("publish")
-            .arg("--memory")
-            .arg(w.join("memory"))
-            .arg("--dataset")
-            .arg(w.join("raap.lance"))
-            .output()
-            .unwrap()
-    };
-    assert!(publish(&w).status.success());
+    succeed(ingest(&w));
+    succeed(index_build(&w));
+    succeed(publish(&w));
     let before = contents(&w.join("memory"));
     let before_ids = dataset_ids(&w.join("raap.lance"));
     raw_episodes(&w, 1..3);
@@ -344,10 +366,10 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_version() {
 
     // Room for the memory, none for the dataset's new version.
     std::fs::remove_file(disk.0.join("filler")).unwrap();
-    assert!(ingest(&w).output().unwrap().status.success());
-    assert!(index(&w).unwrap().status.success());
+    succeed(ingest(&w));
+    succeed(index_build(&w));
     disk.fill(16 << 10);
-    let o = publish(&w);
+    let o = publish(&w).output().unwrap();
     let err = stderr(&o);
     eprintln!("full disk, raap-pipeline publish: {}", err.lines().last().unwrap_or_default());
     assert!(!o.status.success(), "{err}");
@@ -356,6 +378,6 @@ fn a_full_disk_gives_a_clear_error_and_keeps_the_previous_version() {
 
     // With room again, the same commands finish.
     std::fs::remove_file(disk.0.join("filler")).unwrap();
-    assert!(publish(&w).status.success());
+    succeed(publish(&w));
     assert_eq!(dataset_ids(&w.join("raap.lance")).len(), 3);
 }
