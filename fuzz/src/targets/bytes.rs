@@ -102,7 +102,6 @@ fn daemon_body() -> anyhow::Result<Box<dyn Harness>> {
                     raap_executord::perceive::decode_png_field("mask_png_base64", m).map_err(text)?;
                 }
             }
-            req.motion_m();
         } else {
             let _: raap_executord::backend::gripper::GripperCommand = serde_json::from_value(v).map_err(text)?;
         }
