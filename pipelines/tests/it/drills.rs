@@ -260,12 +260,8 @@ fn publish_killed_at_every_step_converges() {
 
 #[test]
 fn pipeline_run_killed_at_every_step_converges() {
-    let farms = std::sync::Mutex::new(Vec::new());
-    let prepare = |w: &Path| {
-        let f = farm(0..2);
-        copy_tree(&f.root, w);
-        farms.lock().unwrap().push(f);
-    };
+    // The pipeline file names its folders relative to itself, so a copy of the farm is a farm.
+    let prepare = |w: &Path| copy_tree(&farm(0..2).root, w);
     let run = |w: &Path| {
         let mut c = Command::new(pipeline_bin());
         c.arg("run").arg(w.join("nightly.toml")).args(["--part-rows", "1"]);
