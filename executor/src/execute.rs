@@ -1,8 +1,8 @@
 //! Executing a grasp and a 3D direction in MuJoCo: plan (IK, collision queries), then approach, close,
 //! move along the direction, hold, release — the arm under position control throughout.
 //!
-//! The grasp is physical (the scene is compiled with `robot_contacts`): the 2F-85's pads touch the part, its
-//! own actuator closes them (commanded fully closed, so it squeezes at its force limit), and the part is held
+//! The grasp is physical (the scene is compiled with `robot_contacts`): the gripper's pads (2F-85 or Franka
+//! Hand) touch the part, its own actuator closes them (commanded fully closed, so it squeezes at its force limit), and the part is held
 //! only by the pads' friction. `grip::GripMonitor` reads MuJoCo's contacts each step:
 //! - **grasped** when, after closing, both pads press on the target part;
 //! - **held** while both keep pressing, the friction demand stays inside the cone and the part's point
@@ -21,6 +21,7 @@ use raap_geometry::smoothstep;
 use raap_lift::grasp::Grasp;
 use raap_sim::ik::{Ik, Pose};
 use raap_sim::objects::Articulation;
+use raap_sim::robot::ArmQ;
 use raap_sim::{Renderer, RgbdFrame, Sim};
 
 use crate::grip::{GripCriteria, GripLoad, GripMonitor, Pads, body_pose};
@@ -152,13 +153,9 @@ impl Outcome {
 pub struct GraspPlan {
     pub grasp: Grasp,
     pub rot: Rotation3<f64>,
-    pub q_start: [f64; 6],
-    pub q_pre: [f64; 6],
-    pub approach: Vec<[f64; 6]>,
-}
-
-fn lerp_q(a: &[f64; 6], b: &[f64; 6], s: f64) -> [f64; 6] {
-    std::array::from_fn(|i| a[i] + (b[i] - a[i]) * s)
+    pub q_start: ArmQ,
+    pub q_pre: ArmQ,
+    pub approach: Vec<ArmQ>,
 }
 
 /// The geoms the path check compares: the robot's colliding geoms, and the table's and the object's.
@@ -169,7 +166,7 @@ struct CollisionSets {
 
 fn collision_sets(sim: &Sim) -> CollisionSets {
     let m = &sim.model;
-    let root = m.name_to_id(MjtObjBase::mjOBJ_BODY, "base").map(|b| m.body_rootid()[b]);
+    let root = m.name_to_id(MjtObjBase::mjOBJ_BODY, sim.idx.spec.base_body).map(|b| m.body_rootid()[b]);
     let prefix = &sim.spec.object.geom_prefix;
     let mut sets = CollisionSets { robot: Vec::new(), scene: Vec::new() };
     for g in 0..m.ffi().ngeom as usize {
@@ -188,7 +185,7 @@ fn collision_sets(sim: &Sim) -> CollisionSets {
 }
 
 /// Signed distances (m, capped at 5 cm) between every robot and scene geom at arm configuration `q`, gripper open.
-fn distances(check: &mut MjData<std::sync::Arc<MjModel>>, sim: &Sim, sets: &CollisionSets, q: &[f64; 6]) -> Vec<f64> {
+fn distances(check: &mut MjData<std::sync::Arc<MjModel>>, sim: &Sim, sets: &CollisionSets, q: &[f64]) -> Vec<f64> {
     for (i, &qi) in q.iter().enumerate() {
         check.qpos_mut()[sim.idx.qpos[i]] = qi;
     }
@@ -208,14 +205,14 @@ pub struct Planner {
     ik: Ik,
     sets: CollisionSets,
     check: MjData<std::sync::Arc<MjModel>>,
-    q_start: [f64; 6],
+    q_start: ArmQ,
     /// Robot–scene distances at the start: pairs already touching (the base on the table) are not the path's doing.
     baseline: Vec<f64>,
 }
 
 impl Planner {
-    pub fn new(sim: &Sim, q_start: [f64; 6]) -> crate::error::Result<Self> {
-        let ik = Ik::new(sim.model.clone())?;
+    pub fn new(sim: &Sim, q_start: ArmQ) -> crate::error::Result<Self> {
+        let ik = Ik::new(sim.model.clone(), sim.idx.spec)?;
         let sets = collision_sets(sim);
         let mut check = MjData::new(sim.model.clone());
         check.qpos_mut().copy_from_slice(sim.data.qpos());
@@ -252,7 +249,7 @@ impl Planner {
             if !ok {
                 continue;
             }
-            let reach: Vec<[f64; 6]> = (0..=10).map(|k| lerp_q(&q_start, &q_pre, k as f64 / 10.0)).collect();
+            let reach: Vec<ArmQ> = (0..=10).map(|k| q_start.lerp(&q_pre, k as f64 / 10.0)).collect();
             let clear = reach.iter().chain(path.iter()).all(|q| {
                 distances(&mut self.check, sim, &self.sets, q)
                     .iter()
@@ -296,8 +293,8 @@ fn object_motion(sim: &Sim, z0: f64) -> f64 {
 /// there — how a supervisor (the daemon's envelope, lease and stop button) interrupts a motion.
 pub trait StepMonitor {
     /// `t_s`: time since the execution began; `q_cmd_rad`: the arm's position command of this step.
-    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], gripper_ctrl: f64)
-    -> crate::error::Result<()>;
+    /// `gripper_close`: the gripper's closing command (0 open … 1 fully closed).
+    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64], gripper_close: f64) -> crate::error::Result<()>;
 
     /// A trial's affordance in 3D and its chosen grasp, just before the execution starts.
     fn on_plan(&mut self, _sim: &Sim, _report: &crate::trial::TrialReport) {}
@@ -338,7 +335,7 @@ impl<'a> Recorder<'a> {
 /// frames.
 fn advance(
     sim: &mut Sim,
-    q: &[f64; 6],
+    q: &[f64],
     grip: f64,
     t: &mut f64,
     dt: f64,
@@ -373,8 +370,8 @@ fn free_kinetic_j(sim: &Sim, body: usize, dof: usize) -> f64 {
     0.5 * m.body_mass()[body] * v_com.norm_squared() + 0.5 * w_i.component_mul(&w_i).dot(&inertia)
 }
 
-/// The 2F-85's command when closing: fully closed, so the position servo presses at its force limit.
-pub const GRIP_CLOSED: f64 = 255.0;
+/// The gripper's command when closing: fully closed, so its servo presses at its force limit.
+pub const GRIP_CLOSED: f64 = 1.0;
 
 /// Runs a planned grasp and the motion along `direction` (unit, world), from the arm at `plan.q_start`.
 pub fn execute(
@@ -391,14 +388,15 @@ pub fn execute(
         .model
         .name_to_id(MjtObjBase::mjOBJ_BODY, &part_name)
         .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: part_name.clone() })?;
-    let pads = Pads::find(&sim.model)
-        .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: "g_left_pad/g_right_pad".into() })?;
+    let pad_names = sim.idx.spec.pads;
+    let pads = Pads::find(&sim.model, pad_names)
+        .ok_or_else(|| raap_sim::SimError::MissingName { kind: "body", name: pad_names.join("/") })?;
     let free = matches!(sim.spec.object.articulation, Articulation::Free { .. });
     let free_dof = free_joint_dof(sim);
     let (threshold, unit) = success_threshold(&sim.spec.object.articulation, o);
     let z0 = if free { object_motion(sim, 0.0) } else { 0.0 };
     let mut t = 0.0;
-    let step = |sim: &mut Sim, q: &[f64; 6], grip: f64, t: &mut f64, rec: &mut Recorder| -> crate::error::Result<()> {
+    let step = |sim: &mut Sim, q: &[f64], grip: f64, t: &mut f64, rec: &mut Recorder| -> crate::error::Result<()> {
         advance(sim, q, grip, t, dt, rec, o.fps)
     };
     rec.tick(sim, 0.0, o.fps)?;
@@ -407,14 +405,14 @@ pub fn execute(
     let reach_s = o.reach_s.max(max_dq / o.max_joint_speed_rad_s);
     let n = (reach_s / dt).round() as usize;
     for k in 0..n {
-        step(sim, &lerp_q(&plan.q_start, &plan.q_pre, smoothstep(k as f64 / n as f64)), 0.0, &mut t, rec)?;
+        step(sim, &plan.q_start.lerp(&plan.q_pre, smoothstep(k as f64 / n as f64)), 0.0, &mut t, rec)?;
     }
     let n = (o.approach_s / dt).round() as usize;
     let m = plan.approach.len() - 1;
     for k in 0..n {
         let x = smoothstep(k as f64 / n as f64) * m as f64;
         let i = (x.floor() as usize).min(m - 1);
-        step(sim, &lerp_q(&plan.approach[i], &plan.approach[i + 1], x - i as f64), 0.0, &mut t, rec)?;
+        step(sim, &plan.approach[i].lerp(&plan.approach[i + 1], x - i as f64), 0.0, &mut t, rec)?;
     }
     let q_grasp = *plan.approach.last().expect("non-empty");
     // Let the servo catch up with the grasp pose before the fingers close.
@@ -438,7 +436,7 @@ pub fn execute(
     monitor.settle(sim);
     tracing::debug!(?grip_at_close, grasped, "fingers closed");
     // Motion along the direction.
-    let mut ik = Ik::new(sim.model.clone())?;
+    let mut ik = Ik::new(sim.model.clone(), sim.idx.spec)?;
     let start = monitor.held_point(sim);
     let mut target = sim.pinch().pos;
     let mut q_cmd = q_grasp;
@@ -506,7 +504,7 @@ pub fn execute(
     let n = (o.release_s / dt).round() as usize;
     for k in 0..n {
         let s = smoothstep(k as f64 / n as f64 * 2.0 - 0.5);
-        step(sim, &lerp_q(&q_cmd, &q_back, s), 0.0, &mut t, rec)?;
+        step(sim, &q_cmd.lerp(&q_back, s), 0.0, &mut t, rec)?;
     }
     let lifted_ok = !free || held_at_end;
     let success = grasped && motion >= threshold && lifted_ok;

@@ -7,7 +7,8 @@ use raap_sim::Sim;
 use serde::Serialize;
 use std::sync::Arc;
 
-/// The two pad bodies of the 2F-85 (`g_left_pad`, `g_right_pad`), each with its two pad boxes.
+/// The gripper's two pad bodies (`ArmSpec::pads`: the 2F-85's `g_left_pad`, `g_right_pad` with two pad boxes
+/// each; the Franka Hand's fingers with their fingertip pads).
 #[derive(Debug, Clone, Copy)]
 pub struct Pads {
     pub left: usize,
@@ -15,9 +16,9 @@ pub struct Pads {
 }
 
 impl Pads {
-    pub fn find(model: &MjModel) -> Option<Self> {
+    pub fn find(model: &MjModel, names: [&str; 2]) -> Option<Self> {
         let body = |n: &str| model.name_to_id(MjtObjBase::mjOBJ_BODY, n);
-        Some(Pads { left: body("g_left_pad")?, right: body("g_right_pad")? })
+        Some(Pads { left: body(names[0])?, right: body(names[1])? })
     }
 }
 

@@ -11,7 +11,6 @@ use raap_lift::grasp::{Grasp, GripperSpec, sample_grasps};
 use raap_lift::lift::{Affordance3d, LiftOptions, lift};
 use raap_sim::demo::contact_pose_at;
 use raap_sim::ik::{Ik, Pose};
-use raap_sim::robot::HOME_Q;
 use raap_sim::{PinholeCamera, Renderer, RgbdFrame, RobotFiles, SceneSpec, Sim, Task};
 use serde::Serialize;
 
@@ -25,7 +24,7 @@ pub struct Affordance2d {
 /// The scene as the robot finds it, and what its camera sees.
 pub struct TrialScene {
     pub sim: Sim,
-    pub q_home: [f64; 6],
+    pub q_home: raap_sim::robot::ArmQ,
     pub camera: PinholeCamera,
     pub frame: RgbdFrame,
     /// Object pixels (255) of the frame, from a ray cast per pixel (the benchmark's segmentation).
@@ -41,10 +40,11 @@ pub fn setup(task: Task, seed: u64, robot: &RobotFiles, renderer: &mut Option<Re
     let mut spec = SceneSpec::generate(task, seed);
     spec.robot_contacts = true;
     let mut sim = Sim::new(spec, robot)?;
-    let mut ik = Ik::new(sim.model.clone())?;
-    let home = ik.fk(&HOME_Q);
+    let mut ik = Ik::new(sim.model.clone(), sim.idx.spec)?;
+    let home_q = sim.idx.spec.home();
+    let home = ik.fk(&home_q);
     let target = Vector3::from(sim.spec.object.grasp.point_m);
-    let mut seed_q = HOME_Q;
+    let mut seed_q = home_q;
     seed_q[0] += target.y.atan2(target.x) - home.pos.y.atan2(home.pos.x);
     let toward = Vector3::new(target.x, target.y, 0.0).normalize();
     let down = nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[
@@ -120,6 +120,17 @@ pub struct TrialOptions {
     pub exec: ExecOptions,
     /// Per-point normal radius of the grasp cloud (m); 0 = 12 mm.
     pub cloud_normal_radius_m: f64,
+}
+
+impl TrialOptions {
+    /// The defaults, with the grasp sampler sized for `arm`'s gripper.
+    pub fn for_arm(arm: raap_sim::robot::Arm) -> Self {
+        let gripper = match arm {
+            raap_sim::robot::Arm::Ur5e => GripperSpec::robotiq_2f85(),
+            raap_sim::robot::Arm::Fr3 => GripperSpec::franka_hand(),
+        };
+        TrialOptions { gripper, ..Self::default() }
+    }
 }
 
 fn no_plan(reason: &str, scene: &TrialScene, o: &ExecOptions) -> Outcome {

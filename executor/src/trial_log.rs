@@ -40,7 +40,7 @@ impl TrialLog {
             ("seed".to_string(), scene.sim.spec.seed.to_string()),
             ("method".to_string(), method.to_string()),
             ("backend".to_string(), "raap-exec (mujoco)".to_string()),
-            ("robot".to_string(), "ur5e".to_string()),
+            ("robot".to_string(), scene.sim.idx.spec.id.to_string()),
         ]);
         let mut log = EpisodeLog::create(path, meta, 1.0)?;
         let mut png = Vec::new();
@@ -50,7 +50,7 @@ impl TrialLog {
         log.image(0, "camera", "png", &png)?;
         let (p, q) = transform_parts(&scene.camera.world_from_camera());
         log.transform(0, "world", "camera", p, q)?;
-        let names = raap_sim::robot::ARM_JOINTS.iter().map(|s| s.to_string()).collect();
+        let names = scene.sim.idx.spec.joints.iter().map(|s| s.to_string()).collect();
         Ok(Self { log, names, next_t: 0.0, t_exec_s: 0.0, planned: false })
     }
 
@@ -97,14 +97,14 @@ impl StepMonitor for TrialLog {
         }
     }
 
-    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64; 6], _gripper_ctrl: f64) -> crate::Result<()> {
+    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd_rad: &[f64], _gripper_close: f64) -> crate::Result<()> {
         if t_s + 1e-9 < self.next_t {
             return Ok(());
         }
         self.next_t = t_s + 1.0 / LOG_HZ;
         let t = ns(self.t_exec_s + t_s);
         let q = sim.arm_q();
-        let qd: [f64; 6] = std::array::from_fn(|i| sim.data.qvel()[sim.idx.dof[i]]);
+        let qd = sim.arm_qvel();
         let pinch = sim.pinch();
         let r = nalgebra::UnitQuaternion::from_rotation_matrix(&pinch.rot);
         let written = self

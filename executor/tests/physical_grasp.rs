@@ -106,7 +106,7 @@ fn pad_tip_below_pinch_m() -> f64 {
     sim.data.forward();
     // Close the fingers on nothing (this scene has no robot–object contacts) and let them settle.
     for _ in 0..400 {
-        sim.command(&raap_sim::robot::HOME_Q, 255.0);
+        sim.command(&raap_sim::robot::HOME_Q, 1.0);
         sim.data.step();
     }
     sim.data.forward();

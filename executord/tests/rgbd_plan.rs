@@ -136,3 +136,32 @@ fn an_rgbd_plan_without_a_memory_or_with_a_bad_depth_is_refused_naming_why() {
     let e = r.body["error"].as_str().unwrap();
     assert!(e.contains("depth_png_base64") && e.contains("16-bit"), "{e}");
 }
+
+/// The drawer opened through the API with the memory's prediction (issue 21): the camera frame and "open the
+/// drawer" in, the engine's contact and direction planned, dry-run, executed on the MuJoCo backend, and the
+/// drawer judged open. The scene is one the memory's 12 demonstrations serve: of scenes 1–20 its predictions
+/// open 1 (seed 15; `raap-exec eval --methods raap` on this memory, docs/BENCHMARKS.md "Executor daemon") —
+/// elsewhere the transferred contact misses the handle (issue 23). What this test holds is the whole path.
+#[test]
+fn a_drawer_is_opened_through_the_api_with_the_memorys_prediction() {
+    let task = Task::OpenDrawer;
+    let perception = Perception::open(&task_memory(task), None, 3).unwrap();
+    let seed = std::env::var("RAAP_TEST_SCENE_SEED").map_or(DRAWER_SCENE_SEED, |s| s.parse().unwrap());
+    let d = Daemon::start_full(None, 30.0, 2.0, Some(perception), task, seed, None);
+    let mut c = d.client(Some(&d.command));
+    assert_eq!(c.acquire_lease("drawer").unwrap().status, 200);
+    let r = c.post("/v1/plans", &rgbd_request(&d, task.instruction())).unwrap();
+    assert_eq!(r.status, 200, "{:#}", r.body);
+    assert_eq!(r.body["query"]["matched_tasks"][0]["label"], task.instruction(), "{:#}", r.body["query"]);
+    let id = r.body["plan"]["id"].as_str().unwrap().to_string();
+    let dr = dry_run(&c, &id);
+    assert_eq!(dr.body["passed"], json!(true), "{:#}", dr.body);
+    assert_eq!(execute(&c, &id).status, 202);
+    let end =
+        d.wait_state(Duration::from_secs(120), |s| s["mode"] != "executing" && s["episode"]["outcome"].is_object());
+    let outcome = &end["episode"]["outcome"];
+    assert_eq!(outcome["success"], json!(true), "the drawer stays shut: {outcome:#}");
+    assert!(outcome["object_motion"].as_f64().unwrap() >= 0.1, "{outcome:#}");
+}
+
+const DRAWER_SCENE_SEED: u64 = 15;

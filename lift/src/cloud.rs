@@ -27,6 +27,9 @@ pub struct ObjectCloud {
     pub points_m: Vec<Vector3<f64>>,
     pub pixels: Vec<[u32; 2]>,
     pub normals: Vec<Vector3<f64>>,
+    /// Where the cloud was seen from: the camera centre (world, m). Only the near side of the object is in a
+    /// single view; the grasp sampler places pinches behind it from here.
+    pub eye_m: Vector3<f64>,
 }
 
 /// The surface point seen at the contact: the depth of the nearest masked pixel with valid depth within
@@ -146,6 +149,7 @@ impl ObjectCloud {
             )));
         }
         let eye = camera.center_m;
+        cloud.eye_m = eye;
         cloud.normals = cloud
             .pixels
             .iter()

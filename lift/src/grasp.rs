@@ -69,6 +69,30 @@ impl Default for GripperSpec {
     }
 }
 
+impl GripperSpec {
+    /// The Robotiq 2F-85 (the default).
+    pub fn robotiq_2f85() -> Self {
+        Self::default()
+    }
+
+    /// The Franka Hand: 80 mm stroke; fingertip pads 17 × 17 mm (the model's pad boxes); fingers about 10 mm
+    /// thick, reaching ~9 mm past the pads' centre; the hand ~200 mm across the closing axis and ~70 mm along
+    /// the pads' width, its underside 45 mm behind the pinch (Franka TCP 103.4 mm from the flange, fingers
+    /// from 58.4 mm).
+    pub fn franka_hand() -> Self {
+        GripperSpec {
+            max_opening_m: 0.08,
+            pad_width_m: 0.017,
+            pad_depth_m: 0.017,
+            finger_thickness_m: 0.01,
+            tip_m: 0.009,
+            hand_half_m: [0.1, 0.035],
+            hand_start_m: 0.045,
+            ..Self::default()
+        }
+    }
+}
+
 /// A sampled grasp (world frame).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Grasp {
@@ -122,6 +146,7 @@ pub enum Reject {
 }
 
 /// Evaluates one (approach, closing, pinch) candidate.
+#[allow(clippy::too_many_arguments)] // one candidate's geometry, read once per call; a struct would only rename them
 fn evaluate(
     cloud: &ObjectCloud,
     local: &[usize],
@@ -130,6 +155,7 @@ fn evaluate(
     c: Vector3<f64>,
     pinch: Vector3<f64>,
     contact: Vector3<f64>,
+    behind_along_a: bool,
 ) -> Result<Grasp, Reject> {
     let b = a.cross(&c);
     let half_open = g.max_opening_m / 2.0;
@@ -140,9 +166,15 @@ fn evaluate(
     let in_pad = |y: f64, z: f64| y.abs() <= g.pad_width_m / 2.0 && z.abs() <= g.pad_depth_m / 2.0;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut lo_i, mut hi_i) = (usize::MAX, usize::MAX);
+    // How far the view runs along b and a, and the held points nearest the camera along each.
+    let view = (pinch - cloud.eye_m).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
+    let (view_b, view_a) = (view.dot(&b), view.dot(&a));
+    let (mut near_b, mut near_a) = (f64::INFINITY, f64::INFINITY);
     for &i in local {
         let (x, y, z) = coords(&cloud.points_m[i]);
         if in_pad(y, z) && x.abs() <= half_open {
+            near_b = near_b.min(y * view_b.signum());
+            near_a = near_a.min(z * view_a.signum());
             if x < lo {
                 (lo, lo_i) = (x, i);
             }
@@ -158,9 +190,17 @@ fn evaluate(
     if width > g.max_opening_m - 2.0 * g.clearance_m {
         return Err(Reject::TooWide);
     }
-    // Re-centre between the outermost held points.
-    let centre = pinch + c * ((lo + hi) / 2.0);
+    // Re-centre between the outermost held points along c; along b (and along a when `behind_along_a`), half
+    // the held width behind the held surface's nearest point, in proportion to how much the view runs along
+    // each: one view sees only the near side, and a symmetric section (a bottle neck, a round handle) has its
+    // axis that far behind it.
+    // Without it a 22–32 mm neck seen from the side is pinched a radius in front of its axis, at the pads'
+    // edge, and the pads close past it.
     let half_w = width / 2.0;
+    let held = pinch + c * ((lo + hi) / 2.0);
+    let behind = |view_k: f64, near_k: f64| view_k.abs() * (near_k + half_w) * view_k.signum();
+    let centre =
+        held + b * behind(view_b, near_b) + if behind_along_a { a * behind(view_a, near_a) } else { Vector3::zeros() };
     let antipodal_cos = cloud.normals[hi_i].dot(&c).min(-cloud.normals[lo_i].dot(&c));
     for &i in local {
         let d = cloud.points_m[i] - centre;
@@ -190,7 +230,8 @@ fn evaluate(
         approach: a.into(),
         closing: c.into(),
         width_m: width,
-        distance_to_contact_m: (centre - contact).norm(),
+        // From the held surface, not the pinch behind it: the ranking asks which surface is nearest the contact.
+        distance_to_contact_m: (held - contact).norm(),
         antipodal_cos,
     })
 }
@@ -220,8 +261,10 @@ pub fn sample_grasps(
             let rot = Rotation3::from_axis_angle(&Unit::new_normalize(a), k as f64 * std::f64::consts::PI / 12.0);
             let c = rot * c0;
             for centre in &centres {
-                for depth in [0.0, 0.008, 0.016] {
-                    match evaluate(cloud, &local, g, a, c, centre + a * depth, contact) {
+                // At the surface, the pads centred on the section's axis first, then on the surface itself (a
+                // handle close to its panel leaves the fingers no room to go deeper); then deeper still.
+                for (depth, behind_along_a) in [(0.0, true), (0.0, false), (0.008, false), (0.016, false)] {
+                    match evaluate(cloud, &local, g, a, c, centre + a * depth, contact, behind_along_a) {
                         Ok(gr) => out.push(gr),
                         Err(r) => *rejects.entry(r).or_default() += 1,
                     }
@@ -280,6 +323,56 @@ mod tests {
         assert!(grasps.iter().all(|g| Vector3::from(g.closing).dot(&Vector3::y()).abs() < 0.9));
     }
 
+    /// A bottle neck: a vertical cylinder (radius 13 mm, axis at x = 0.6, y = 0) seen from a camera at
+    /// (0, 0, 0.3): only the half facing the camera is in the cloud.
+    fn neck_cloud() -> (ObjectCloud, Vector3<f64>) {
+        let eye = Vector3::new(0.0, 0.0, 0.3);
+        let mut cloud = ObjectCloud { eye_m: eye, ..ObjectCloud::default() };
+        let r = 0.013;
+        for iz in 0..=50 {
+            let z = 0.15 + iz as f64 * 0.002;
+            for k in 0..72 {
+                let th = k as f64 * std::f64::consts::TAU / 72.0;
+                let n = Vector3::new(th.cos(), th.sin(), 0.0);
+                let p = Vector3::new(0.6, 0.0, z) + n * r;
+                if n.dot(&(eye - p)) > 0.0 {
+                    cloud.points_m.push(p);
+                    cloud.normals.push(n);
+                    cloud.pixels.push([0, 0]);
+                }
+            }
+        }
+        (cloud, Vector3::new(0.6 - r, 0.0, 0.2))
+    }
+
+    #[test]
+    fn a_neck_seen_from_one_side_is_pinched_on_its_axis() {
+        let (cloud, contact) = neck_cloud();
+        let grasps = sample_grasps(&cloud, contact, -Vector3::x(), -Vector3::x(), &GripperSpec::default());
+        assert!(!grasps.is_empty());
+        let off_axis = |g: &Grasp| Vector3::new(g.pinch_m[0] - 0.6, g.pinch_m[1], 0.0).norm();
+        // Grasps whose pads' width runs along the view (top-down here) are moved a radius behind the visible
+        // surface: their pinch is on the axis, not on the near side. So are those approaching along the view.
+        let along_view: Vec<&Grasp> = grasps
+            .iter()
+            .filter(|g| {
+                let b = Vector3::from(g.approach).cross(&Vector3::from(g.closing));
+                let view = (Vector3::from(g.pinch_m) - cloud.eye_m).normalize();
+                b.dot(&view).abs() > 0.9
+            })
+            .collect();
+        assert!(!along_view.is_empty(), "a top-down grasp of the neck");
+        for g in &along_view {
+            assert!(off_axis(g) < 0.004, "pinch {:.1} mm off the axis: {g:?}", off_axis(g) * 1e3);
+        }
+        assert!(
+            off_axis(&grasps[0]) < 0.006,
+            "best grasp {:.1} mm off the axis: {:?}",
+            off_axis(&grasps[0]) * 1e3,
+            grasps[0]
+        );
+    }
+
     #[test]
     fn a_flat_wall_has_no_grasp() {
         let (mut cloud, _) = handle_cloud();
@@ -288,6 +381,7 @@ mod tests {
             points_m: keep.iter().map(|&i| cloud.points_m[i]).collect(),
             normals: keep.iter().map(|&i| cloud.normals[i]).collect(),
             pixels: keep.iter().map(|&i| cloud.pixels[i]).collect(),
+            eye_m: cloud.eye_m,
         };
         let grasps =
             sample_grasps(&cloud, Vector3::new(0.64, 0.0, 0.4), -Vector3::x(), -Vector3::x(), &GripperSpec::default());

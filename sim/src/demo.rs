@@ -11,7 +11,7 @@ use crate::error::{Result, SimError};
 use crate::ik::{ArmIndex, Ik, Pose, site_pose};
 use crate::objects::Articulation;
 use crate::render::{Renderer, RgbdFrame};
-use crate::robot::{ARM_KP, GRIPPER_DRIVER_MAX_RAD, HOME_Q, RobotFiles};
+use crate::robot::{ArmQ, RobotFiles};
 use crate::scene::{CAMERA, HEIGHT, SceneSpec, WIDTH};
 use crate::task::Task;
 use mujoco_rs::prelude::*;
@@ -47,11 +47,11 @@ pub enum Phase {
 pub struct FrameState {
     pub t_s: f64,
     pub phase: Phase,
-    pub joint_position_rad: [f64; 6],
-    pub joint_velocity_rad_s: [f64; 6],
+    pub joint_position_rad: ArmQ,
+    pub joint_velocity_rad_s: ArmQ,
     /// Commanded joint targets (rad).
-    pub joint_target_rad: [f64; 6],
-    /// 0 open … 1 closed (driver joint over its range).
+    pub joint_target_rad: ArmQ,
+    /// 0 open … 1 closed (the gripper joint over its range).
     pub gripper_position: f64,
     pub gripper_command: f64,
     /// Pinch point pose in world: position (m), quaternion (w, x, y, z), Euler xyz (rad, extrinsic).
@@ -97,7 +97,7 @@ pub struct Sim {
 impl Sim {
     pub fn new(spec: SceneSpec, robot: &RobotFiles) -> Result<Self> {
         let model = spec.compile(robot)?;
-        let idx = ArmIndex::new(&model)?;
+        let idx = ArmIndex::new(&model, robot.spec())?;
         let camera_id = model
             .name_to_id(MjtObjBase::mjOBJ_CAMERA, CAMERA)
             .ok_or_else(|| SimError::MissingName { kind: "camera", name: CAMERA.into() })?;
@@ -116,24 +116,49 @@ impl Sim {
         )
     }
 
-    pub fn set_arm(&mut self, q: &[f64; 6]) {
+    pub fn set_arm(&mut self, q: &[f64]) {
         for (i, &qi) in q.iter().enumerate() {
             self.data.qpos_mut()[self.idx.qpos[i]] = qi;
             self.data.ctrl_mut()[self.idx.act[i]] = qi;
         }
     }
 
-    pub fn arm_q(&self) -> [f64; 6] {
-        std::array::from_fn(|i| self.data.qpos()[self.idx.qpos[i]])
+    pub fn arm_q(&self) -> ArmQ {
+        let mut q = ArmQ::zeros(self.idx.dof());
+        for (qi, &adr) in q.iter_mut().zip(&self.idx.qpos) {
+            *qi = self.data.qpos()[adr];
+        }
+        q
     }
 
-    /// Position command with gravity/Coriolis feed-forward: a servo `kp (ctrl − q) − kv q̇` then holds `q_des`.
-    pub fn command(&mut self, q_des: &[f64; 6], gripper_ctrl: f64) {
-        for i in 0..6 {
-            let bias = self.data.qfrc_bias()[self.idx.dof[i]];
-            self.data.ctrl_mut()[self.idx.act[i]] = q_des[i] + bias / ARM_KP[i];
+    /// Joint velocities of the arm (rad/s).
+    pub fn arm_qvel(&self) -> ArmQ {
+        let mut v = ArmQ::zeros(self.idx.dof());
+        for (vi, &adr) in v.iter_mut().zip(&self.idx.dof) {
+            *vi = self.data.qvel()[adr];
         }
-        self.data.ctrl_mut()[self.idx.gripper_act] = gripper_ctrl;
+        v
+    }
+
+    /// Position command with gravity/Coriolis feed-forward: a servo `kp (ctrl − q) − kv q̇` then holds
+    /// `q_des`. `close`: the gripper's closing command, 0 open … 1 fully closed (squeezing at its limit).
+    pub fn command(&mut self, q_des: &[f64], close: f64) {
+        let spec = self.idx.spec;
+        for (i, &q) in q_des.iter().enumerate().take(self.idx.dof()) {
+            let bias = self.data.qfrc_bias()[self.idx.dof[i]];
+            self.data.ctrl_mut()[self.idx.act[i]] = q + bias / spec.kp[i];
+        }
+        self.data.ctrl_mut()[self.idx.gripper_act] = spec.gripper_ctrl(close);
+    }
+
+    /// The gripper's closing command in force now (0 open … 1 fully closed).
+    pub fn gripper_close_command(&self) -> f64 {
+        self.idx.spec.gripper_close_of_ctrl(self.data.ctrl()[self.idx.gripper_act])
+    }
+
+    /// How far the gripper has closed now (0 open … 1 closed).
+    pub fn gripper_closed_fraction(&self) -> f64 {
+        self.idx.spec.gripper_closed_fraction(self.data.qpos()[self.idx.gripper_qpos])
     }
 
     pub fn pinch(&self) -> Pose {
@@ -141,16 +166,12 @@ impl Sim {
     }
 }
 
-fn lerp_q(a: &[f64; 6], b: &[f64; 6], s: f64) -> [f64; 6] {
-    std::array::from_fn(|i| a[i] + (b[i] - a[i]) * s)
-}
-
 /// Along a joint-space polyline at fraction `s` of its waypoints.
-fn along(path: &[[f64; 6]], s: f64) -> [f64; 6] {
+fn along(path: &[ArmQ], s: f64) -> ArmQ {
     let n = path.len() - 1;
     let x = s.clamp(0.0, 1.0) * n as f64;
     let i = (x.floor() as usize).min(n.saturating_sub(1));
-    lerp_q(&path[i], &path[(i + 1).min(n)], x - i as f64)
+    path[i].lerp(&path[(i + 1).min(n)], x - i as f64)
 }
 
 /// Pose of the contact after the object has moved by fraction `s` of the task's motion.
@@ -176,10 +197,10 @@ fn grasp_rotation(approach: Vector3<f64>, closing: Vector3<f64>) -> Rotation3<f6
 }
 
 struct Plan {
-    q_start: [f64; 6],
-    q_pre: [f64; 6],
-    approach: Vec<[f64; 6]>,
-    motion: Vec<[f64; 6]>,
+    q_start: ArmQ,
+    q_pre: ArmQ,
+    approach: Vec<ArmQ>,
+    motion: Vec<ArmQ>,
     planned_path: Vec<[f64; 3]>,
 }
 
@@ -195,13 +216,14 @@ fn plan(sim: &Sim) -> Result<Plan> {
     let spec = &sim.spec;
     let g = spec.object.grasp;
     let approach = Vector3::from(g.approach);
-    let mut ik = Ik::new(sim.model.clone())?;
+    let mut ik = Ik::new(sim.model.clone(), sim.idx.spec)?;
     // Aim the home pose's shoulder at the object, then try both finger orientations (the gripper is
     // symmetric) and keep the solution needing less joint motion.
-    let home = ik.fk(&HOME_Q);
+    let home_q = sim.idx.spec.home();
+    let home = ik.fk(&home_q);
     let target = Vector3::from(g.point_m);
     let pan = target.y.atan2(target.x) - home.pos.y.atan2(home.pos.x);
-    let mut seed = HOME_Q;
+    let mut seed = home_q;
     seed[0] += pan;
     let mut best: Option<(f64, Plan)> = None;
     let mut last_err = None;
@@ -380,7 +402,8 @@ pub fn run_episode_with(
     let renderer = renderer.as_mut().expect("set above");
 
     let width = sim.spec.object.grasp.width_m;
-    let grip_closed = (255.0 * (1.0 - (width - 0.002) / 0.085)).clamp(0.0, 255.0);
+    // Closed to 2 mm inside the part's width (the grasp is kinematic here; see the module doc).
+    let grip_closed = (1.0 - (width - 0.002) / sim.idx.spec.max_opening_m).clamp(0.0, 1.0);
     let dt = sim.model.opt().timestep;
     let t1 = REACH_S;
     let t2 = t1 + APPROACH_S;
@@ -439,10 +462,10 @@ pub fn run_episode_with(
             t_s: t,
             phase,
             joint_position_rad: sim.arm_q(),
-            joint_velocity_rad_s: std::array::from_fn(|i| sim.data.qvel()[sim.idx.dof[i]]),
+            joint_velocity_rad_s: sim.arm_qvel(),
             joint_target_rad: q_des,
-            gripper_position: (sim.data.qpos()[sim.idx.gripper_qpos] / GRIPPER_DRIVER_MAX_RAD).clamp(0.0, 1.0),
-            gripper_command: grip_cmd / 255.0,
+            gripper_position: sim.gripper_closed_fraction(),
+            gripper_command: grip_cmd,
             ee_pos_m: pinch.pos.into(),
             ee_quat_wxyz: [quat.w, quat.i, quat.j, quat.k],
             ee_euler_xyz_rad: [r, p, y],
@@ -465,9 +488,9 @@ pub fn run_episode_with(
     })
 }
 
-fn target_at(plan: &Plan, t: f64, t1: f64, t2: f64, t3: f64, t4: f64, grip_closed: f64) -> ([f64; 6], f64) {
+fn target_at(plan: &Plan, t: f64, t1: f64, t2: f64, t3: f64, t4: f64, grip_closed: f64) -> (ArmQ, f64) {
     if t < t1 {
-        (lerp_q(&plan.q_start, &plan.q_pre, smoothstep(t / t1)), 0.0)
+        (plan.q_start.lerp(&plan.q_pre, smoothstep(t / t1)), 0.0)
     } else if t < t2 {
         (along(&plan.approach, smoothstep((t - t1) / (t2 - t1))), 0.0)
     } else if t < t3 {

@@ -7,7 +7,7 @@
 //!   (mug C2, bottle C5, bowl C7, kettle C12) only; other tasks are not HOI4D data and are skipped.
 //!
 //! DROID poses are in the robot base frame (the controller's, UR's DH `base`, = world here; not the Menagerie
-//! `base` body, see [`crate::robot::world_from_base`]), rotations as Euler xyz. The 6-joint UR5e fills DROID's 7 joint slots with a trailing 0.
+//! `base` body, see [`crate::robot::world_from_base`]), rotations as Euler xyz. The 6-joint UR5e fills DROID's 7 joint slots with a trailing 0 (`ArmQ::droid_slots`).
 
 use crate::demo::Episode;
 use crate::error::Result;
@@ -53,7 +53,7 @@ mod imp {
                     wrist_image: None,
                     cartesian_position: pose6_from_isometry(&(base_from_world * ee), RotationConvention::EulerXyz),
                     gripper_position: s.gripper_position,
-                    joint_position: [j[0], j[1], j[2], j[3], j[4], j[5], 0.0],
+                    joint_position: j.droid_slots(),
                 }
             })
             .collect();

@@ -1,18 +1,19 @@
-//! Damped-least-squares inverse kinematics of the `g_pinch` site over the UR5e's six joints, within limits.
+//! Damped-least-squares inverse kinematics of the arm's pinch site over its joints (6 or 7), within limits.
 
 use crate::error::{Result, SimError};
-use crate::robot::{ARM_ACTUATORS, ARM_JOINTS, GRIPPER_ACTUATOR, GRIPPER_DRIVER_JOINT, PINCH_SITE};
+use crate::robot::{ArmQ, ArmSpec};
 use mujoco_rs::prelude::*;
-use nalgebra::{Matrix3, Matrix6, Rotation3, Vector3, Vector6};
+use nalgebra::{Matrix3, Matrix6, Matrix6xX, Rotation3, Vector3, Vector6};
 use std::sync::Arc;
 
 /// Indices of the arm and gripper in a compiled scene.
 #[derive(Debug, Clone)]
 pub struct ArmIndex {
-    pub qpos: [usize; 6],
-    pub dof: [usize; 6],
-    pub act: [usize; 6],
-    pub range: [[f64; 2]; 6],
+    pub spec: &'static ArmSpec,
+    pub qpos: Vec<usize>,
+    pub dof: Vec<usize>,
+    pub act: Vec<usize>,
+    pub range: Vec<[f64; 2]>,
     pub pinch_site: usize,
     pub gripper_act: usize,
     pub gripper_qpos: usize,
@@ -23,25 +24,30 @@ fn id(model: &MjModel, ty: MjtObjBase, kind: &'static str, name: &str) -> Result
 }
 
 impl ArmIndex {
-    pub fn new(model: &MjModel) -> Result<Self> {
+    pub fn new(model: &MjModel, spec: &'static ArmSpec) -> Result<Self> {
         let mut idx = ArmIndex {
-            qpos: [0; 6],
-            dof: [0; 6],
-            act: [0; 6],
-            range: [[0.0; 2]; 6],
-            pinch_site: id(model, MjtObjBase::mjOBJ_SITE, "site", PINCH_SITE)?,
-            gripper_act: id(model, MjtObjBase::mjOBJ_ACTUATOR, "actuator", GRIPPER_ACTUATOR)?,
-            gripper_qpos: model.jnt_qposadr()[id(model, MjtObjBase::mjOBJ_JOINT, "joint", GRIPPER_DRIVER_JOINT)?]
+            spec,
+            qpos: Vec::new(),
+            dof: Vec::new(),
+            act: Vec::new(),
+            range: Vec::new(),
+            pinch_site: id(model, MjtObjBase::mjOBJ_SITE, "site", spec.pinch_site)?,
+            gripper_act: id(model, MjtObjBase::mjOBJ_ACTUATOR, "actuator", spec.gripper_actuator)?,
+            gripper_qpos: model.jnt_qposadr()[id(model, MjtObjBase::mjOBJ_JOINT, "joint", spec.gripper_joint)?]
                 as usize,
         };
-        for i in 0..6 {
-            let j = id(model, MjtObjBase::mjOBJ_JOINT, "joint", ARM_JOINTS[i])?;
-            idx.qpos[i] = model.jnt_qposadr()[j] as usize;
-            idx.dof[i] = model.jnt_dofadr()[j] as usize;
-            idx.range[i] = model.jnt_range()[j];
-            idx.act[i] = id(model, MjtObjBase::mjOBJ_ACTUATOR, "actuator", ARM_ACTUATORS[i])?;
+        for (joint, actuator) in spec.joints.iter().zip(spec.actuators) {
+            let j = id(model, MjtObjBase::mjOBJ_JOINT, "joint", joint)?;
+            idx.qpos.push(model.jnt_qposadr()[j] as usize);
+            idx.dof.push(model.jnt_dofadr()[j] as usize);
+            idx.range.push(model.jnt_range()[j]);
+            idx.act.push(id(model, MjtObjBase::mjOBJ_ACTUATOR, "actuator", actuator)?);
         }
         Ok(idx)
+    }
+
+    pub fn dof(&self) -> usize {
+        self.qpos.len()
     }
 }
 
@@ -65,13 +71,13 @@ pub struct Ik {
 }
 
 impl Ik {
-    pub fn new(model: Arc<MjModel>) -> Result<Self> {
-        let idx = ArmIndex::new(&model)?;
+    pub fn new(model: Arc<MjModel>, spec: &'static ArmSpec) -> Result<Self> {
+        let idx = ArmIndex::new(&model, spec)?;
         Ok(Ik { data: MjData::new(model), idx })
     }
 
     /// Forward kinematics of the pinch site.
-    pub fn fk(&mut self, q: &[f64; 6]) -> Pose {
+    pub fn fk(&mut self, q: &[f64]) -> Pose {
         for (&adr, &qi) in self.idx.qpos.iter().zip(q) {
             self.data.qpos_mut()[adr] = qi;
         }
@@ -81,8 +87,9 @@ impl Ik {
     }
 
     /// Joint angles (rad) putting the pinch site at `target`, starting from `seed`.
-    pub fn solve(&mut self, seed: &[f64; 6], target: &Pose, what: &str) -> Result<[f64; 6]> {
+    pub fn solve(&mut self, seed: &ArmQ, target: &Pose, what: &str) -> Result<ArmQ> {
         let mut q = *seed;
+        let n = self.idx.dof();
         let lambda2 = 0.03f64.powi(2);
         let (mut ep, mut er) = (f64::INFINITY, f64::INFINITY);
         for _ in 0..500 {
@@ -96,8 +103,8 @@ impl Ik {
             }
             let (jp, jr) = self.data.jac_site(true, true, self.idx.pinch_site);
             let nv = jp.len() / 3;
-            let mut j = Matrix6::zeros();
-            for c in 0..6 {
+            let mut j = Matrix6xX::<f64>::zeros(n);
+            for c in 0..n {
                 let d = self.idx.dof[c];
                 for r in 0..3 {
                     j[(r, c)] = jp[r * nv + d];
@@ -105,14 +112,14 @@ impl Ik {
                 }
             }
             let e = Vector6::new(e_p.x, e_p.y, e_p.z, e_r.x, e_r.y, e_r.z);
-            let jjt = j * j.transpose() + Matrix6::identity() * lambda2;
+            let jjt: Matrix6<f64> = &j * j.transpose() + Matrix6::identity() * lambda2;
             let Some(inv) = jjt.try_inverse() else { break };
             let mut dq = j.transpose() * inv * e;
-            let n = dq.norm();
-            if n > 0.3 {
-                dq *= 0.3 / n;
+            let step = dq.norm();
+            if step > 0.3 {
+                dq *= 0.3 / step;
             }
-            for i in 0..6 {
+            for i in 0..n {
                 let [lo, hi] = self.idx.range[i];
                 q[i] = (q[i] + dq[i]).clamp(lo, hi);
             }

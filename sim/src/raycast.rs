@@ -18,7 +18,7 @@ const VISIBLE: [u8; 6] = [1, 1, 1, 0, 0, 0];
 /// Which label each geom gets.
 pub fn geom_labels(sim: &Sim) -> Vec<u8> {
     let m = &sim.model;
-    let robot_root = m.name_to_id(MjtObjBase::mjOBJ_BODY, "base").map(|b| m.body_rootid()[b]);
+    let robot_root = m.name_to_id(MjtObjBase::mjOBJ_BODY, sim.idx.spec.base_body).map(|b| m.body_rootid()[b]);
     (0..m.ffi().ngeom as usize)
         .map(|g| {
             let name = m.id_to_name(MjtObjBase::mjOBJ_GEOM, g).unwrap_or("");

@@ -9,6 +9,7 @@ use raap_executor::trial_log::TrialLog;
 use raap_executor::viz::{annotate, trial_picture};
 use raap_executor::{Affordance2d, Recorder, TrialOptions, TrialReport, ground_truth, run_trial, setup};
 use raap_query::{DirectionMethod, Engine, EngineOptions, Query, QuerySegmenter, Region};
+use raap_sim::robot::Arm;
 use raap_sim::{Renderer, RobotFiles, Task};
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -18,6 +19,9 @@ use std::process::ExitCode;
 struct Cli {
     #[command(flatten)]
     output: OutputArgs,
+    /// The robot: `ur5e` (UR5e + Robotiq 2F-85) or `fr3` (Franka FR3 + Franka Hand).
+    #[arg(long, global = true, default_value = "ur5e")]
+    arm: Arm,
     #[command(subcommand)]
     cmd: Cmd,
 }
@@ -287,8 +291,9 @@ fn test_episodes(split: &Path, name: &str) -> anyhow::Result<Vec<(Task, u64)>> {
 fn main() -> ExitCode {
     run_main(|| {
         let cli = Cli::parse();
-        let robot = RobotFiles::locate().context("robot models (run `make setup`, or set RAAP_SIM_ROBOTS)")?;
-        let opts = TrialOptions::default();
+        let robot =
+            RobotFiles::locate_arm(cli.arm).context("robot models (run `make setup`, or set RAAP_SIM_ROBOTS)")?;
+        let opts = TrialOptions::for_arm(cli.arm);
         match cli.cmd {
             Cmd::Sim { task, seed, method, engine, out, reverse, hold_s } => {
                 let mut opts = opts;
@@ -368,7 +373,7 @@ fn main() -> ExitCode {
                 }
                 pb.finish_and_clear();
                 std::fs::create_dir_all(&out)?;
-                let md = table.markdown();
+                let md = format!("Robot: {}\n\n{}", cli.arm.spec().title, table.markdown());
                 std::fs::write(out.join("table.md"), &md)?;
                 let fdir = out.join("failures");
                 std::fs::create_dir_all(&fdir)?;
@@ -383,8 +388,9 @@ fn main() -> ExitCode {
                     "median_s": sorted.get(sorted.len() / 2),
                     "max_s": sorted.last(),
                 });
-                let json =
-                    serde_json::json!({ "table": &table, "trials": &reports, "trial_wall_s": &walls, "wall": wall });
+                let json = serde_json::json!({
+                    "arm": cli.arm, "table": &table, "trials": &reports, "trial_wall_s": &walls, "wall": wall
+                });
                 std::fs::write(out.join("results.json"), serde_json::to_vec_pretty(&json)?)?;
                 emit(cli.output, &json, |j| {
                     format!(

@@ -12,6 +12,7 @@ use raap_lift::cloud::{DepthView, ObjectCloud, dominant_normal};
 use raap_lift::grasp::{GripperSpec, sample_grasps};
 use raap_lift::lift::{LiftOptions, lift};
 use raap_sim::ik::{Ik, Pose};
+use raap_sim::robot::ArmQ;
 use raap_sim::{Renderer, RobotFiles, Sim, Task};
 use std::collections::HashMap;
 use std::time::Instant;
@@ -21,9 +22,6 @@ use std::time::Instant;
 pub const DEFAULT_MOTION_M: f64 = 0.15;
 /// Fastest joint speed a planned retreat commands (rad/s).
 const RETREAT_PEAK_RAD_S: f64 = 1.0;
-
-const JOINTS: [&str; 6] =
-    ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint", "wrist_2_joint", "wrist_3_joint"];
 
 pub struct MujocoBackend {
     scene: TrialScene,
@@ -106,7 +104,7 @@ impl MujocoBackend {
         o: &mut ExecOptions,
     ) -> (Vec<Waypoint>, Vec<[f64; 3]>, f64) {
         let mut out = Vec::new();
-        let mut push = |ik: &mut Ik, phase: &str, t: f64, q: [f64; 6], qd: Vec<f64>, v: f64| {
+        let mut push = |ik: &mut Ik, phase: &str, t: f64, q: ArmQ, qd: Vec<f64>, v: f64| {
             let ee = ik.fk(&q).pos;
             out.push(Waypoint {
                 phase: phase.into(),
@@ -125,7 +123,7 @@ impl MujocoBackend {
         for k in 0..=10 {
             let x = k as f64 / 10.0;
             let rate = smoothstep_rate_at(x) / reach_s;
-            let q: [f64; 6] = std::array::from_fn(|i| gp.q_start[i] + dq[i] * x);
+            let q = gp.q_start.lerp(&gp.q_pre, x);
             // The hand's speed, bounded by the chord's (joint interpolation bends the path; the sampled
             // neighbours bound the local arc).
             let chord = (p1 - p0).norm();
@@ -225,10 +223,10 @@ fn wrist_force(sim: &Sim, hand: usize) -> Vector3<f64> {
 }
 
 impl StepMonitor for Pace<'_> {
-    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd: &[f64; 6], _grip: f64) -> raap_executor::Result<()> {
+    fn on_step(&mut self, sim: &mut Sim, t_s: f64, q_cmd: &[f64], _grip: f64) -> raap_executor::Result<()> {
         let pinch = sim.pinch();
         let q = sim.arm_q();
-        let qd: [f64; 6] = std::array::from_fn(|i| sim.data.qvel()[sim.idx.dof[i]]);
+        let qd = sim.arm_qvel();
         let speed = self.prev_ee.map_or(0.0, |p| (pinch.pos - p).norm() / self.dt);
         self.prev_ee = Some(pinch.pos);
         let f = wrist_force(sim, self.hand);
@@ -261,11 +259,11 @@ impl Backend for MujocoBackend {
     }
 
     fn robot(&self) -> &'static str {
-        "ur5e"
+        self.scene.sim.idx.spec.id
     }
 
     fn joint_names(&self) -> Vec<String> {
-        JOINTS.iter().map(|s| s.to_string()).collect()
+        self.scene.sim.idx.spec.joints.iter().map(|s| s.to_string()).collect()
     }
 
     fn measure(&mut self) -> Result<Measured, BackendError> {
@@ -364,7 +362,7 @@ impl Backend for MujocoBackend {
                 grasps.len()
             ))
         })?;
-        let mut ik = Ik::new(scene.sim.model.clone()).map_err(fail)?;
+        let mut ik = Ik::new(scene.sim.model.clone(), scene.sim.idx.spec).map_err(fail)?;
         let (waypoints, predicted, duration_s) = self.waypoints(&mut ik, &gp, direction, &mut opts);
         let plan = Plan {
             id: id.into(),
@@ -425,7 +423,7 @@ impl Backend for MujocoBackend {
         sim.data.xfrc_applied_mut().iter_mut().for_each(|x| *x = [0.0; 6]);
         sim.data.forward();
         let q_hold = sim.arm_q();
-        let grip = sim.data.ctrl()[sim.idx.gripper_act];
+        let grip = sim.gripper_close_command();
         let hand = sim.model.site_bodyid()[sim.idx.pinch_site] as usize;
         let dt = sim.model.opt().timestep;
         let mut pace =
