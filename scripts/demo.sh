@@ -28,7 +28,7 @@ step "3/10 ingest into an affordance memory (segmented crops, directions, DINOv2
 step "4/10 task-filtered index"
 "$bin/raap-index" build --memory "$out/memory"
 
-step "5/10 train the alignment model (K = 3): one on the open tasks (the default), one on the pick-ups"
+step "5/10 train the alignment model (K = 3): one on the open tasks (the default), one on the pick-ups; both in the memory's registry"
 "$bin/raap-train" --memory "$out/memory" --task "open drawer" --merge "open microwave" --all --epochs 25 \
     --out "$out/memory/checkpoint"
 "$bin/raap-train" --memory "$out/memory" --task "pick up mug" --merge "pick up bottle" --all --epochs 25 \
@@ -49,8 +49,7 @@ step "7/10 MAE table (paper layout: RAM-style baseline, RAAP K=0, K=3) on 1 spli
 
 step "8/10 execute in MuJoCo: new objects (seeds 9100+), RAAP vs the RAM-style baseline vs ground truth, success rates"
 "$bin/raap-exec" eval --tasks open_drawer,open_microwave,pickup_mug,pickup_bottle --seed-start 9100 \
-    --trials "${RAAP_DEMO_TRIALS:-1}" --methods raap,ram,gt --memory "$out/memory" --out "$out/exec" \
-    --checkpoint-for pickup_mug="$out/memory/ckpt_pickup" --checkpoint-for pickup_bottle="$out/memory/ckpt_pickup"
+    --trials "${RAAP_DEMO_TRIALS:-1}" --methods raap,ram,gt --memory "$out/memory" --out "$out/exec"
 
 step "9/10 a scheduled, incremental ingest run (docs/pipelines.md): only the episodes that landed since the last run"
 # Night 1: two episodes land; the run ingests, indexes and publishes them. A second run finds nothing new.

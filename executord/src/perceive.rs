@@ -60,11 +60,13 @@ pub fn decode_png_field(field: &'static str, b64: &str) -> Result<image::Dynamic
 }
 
 impl Perception {
-    /// Opens the memory's engine; `checkpoint` defaults to `<memory>/checkpoint`.
+    /// Opens the memory's engine; without `checkpoint` the memory's registry picks each task's model, and
+    /// `<memory>/checkpoint` serves the tasks it does not cover.
     pub fn open(memory: &Path, checkpoint: Option<&Path>, k: usize) -> Result<Self, PerceiveError> {
         let opts = EngineOptions {
             memory: memory.to_path_buf(),
             checkpoint: checkpoint.map_or_else(|| memory.join("checkpoint"), Path::to_path_buf),
+            use_registry: checkpoint.is_none(),
             models: None,
             segmenter: QuerySegmenter::Saliency,
             task_groups: None,

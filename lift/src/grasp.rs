@@ -146,7 +146,6 @@ pub enum Reject {
 }
 
 /// Evaluates one (approach, closing, pinch) candidate.
-#[allow(clippy::too_many_arguments)] // one candidate's geometry, read once per call; a struct would only rename them
 fn evaluate(
     cloud: &ObjectCloud,
     local: &[usize],
@@ -155,7 +154,6 @@ fn evaluate(
     c: Vector3<f64>,
     pinch: Vector3<f64>,
     contact: Vector3<f64>,
-    behind_along_a: bool,
 ) -> Result<Grasp, Reject> {
     let b = a.cross(&c);
     let half_open = g.max_opening_m / 2.0;
@@ -190,17 +188,15 @@ fn evaluate(
     if width > g.max_opening_m - 2.0 * g.clearance_m {
         return Err(Reject::TooWide);
     }
-    // Re-centre between the outermost held points along c; along b (and along a when `behind_along_a`), half
-    // the held width behind the held surface's nearest point, in proportion to how much the view runs along
-    // each: one view sees only the near side, and a symmetric section (a bottle neck, a round handle) has its
-    // axis that far behind it.
+    // Re-centre between the outermost held points along c; along b and a, half the held width behind the held
+    // surface's nearest point, in proportion to how much the view runs along each: one view sees only the
+    // near side, and a symmetric section (a bottle neck, a round handle) has its axis that far behind it.
     // Without it a 22–32 mm neck seen from the side is pinched a radius in front of its axis, at the pads'
     // edge, and the pads close past it.
     let half_w = width / 2.0;
     let held = pinch + c * ((lo + hi) / 2.0);
     let behind = |view_k: f64, near_k: f64| view_k.abs() * (near_k + half_w) * view_k.signum();
-    let centre =
-        held + b * behind(view_b, near_b) + if behind_along_a { a * behind(view_a, near_a) } else { Vector3::zeros() };
+    let centre = held + b * behind(view_b, near_b) + a * behind(view_a, near_a);
     let antipodal_cos = cloud.normals[hi_i].dot(&c).min(-cloud.normals[lo_i].dot(&c));
     for &i in local {
         let d = cloud.points_m[i] - centre;
@@ -261,10 +257,8 @@ pub fn sample_grasps(
             let rot = Rotation3::from_axis_angle(&Unit::new_normalize(a), k as f64 * std::f64::consts::PI / 12.0);
             let c = rot * c0;
             for centre in &centres {
-                // At the surface, the pads centred on the section's axis first, then on the surface itself (a
-                // handle close to its panel leaves the fingers no room to go deeper); then deeper still.
-                for (depth, behind_along_a) in [(0.0, true), (0.0, false), (0.008, false), (0.016, false)] {
-                    match evaluate(cloud, &local, g, a, c, centre + a * depth, contact, behind_along_a) {
+                for depth in [0.0, 0.008, 0.016] {
+                    match evaluate(cloud, &local, g, a, c, centre + a * depth, contact) {
                         Ok(gr) => out.push(gr),
                         Err(r) => *rejects.entry(r).or_default() += 1,
                     }

@@ -1,7 +1,7 @@
 //! RAAP's predictor as a query needs it: the contact from the top-1 reference by dense correspondence
 //! ([`dense`]), the direction from the retrieval-augmented alignment model over K references ([`model`],
 //! [`predict`]: checkpoints and inference), the frozen-backbone token cache ([`cache`]) and the RAM-style
-//! direction ([`ram`]). Training, experiments and the paper's tables are the lab's (`raap-lab`).
+//! direction ([`ram`]), and the memory's checkpoint registry ([`registry`]). Training, experiments and the paper's tables are the lab's (`raap-lab`).
 
 pub mod cache;
 pub mod dense;
@@ -10,8 +10,10 @@ pub mod model;
 mod nn;
 pub mod predict;
 pub mod ram;
+pub mod registry;
 
 pub use dense::{DenseFeatures, Transfer, TransferOptions, crop_px_to_frame, transfer_contact};
 pub use error::{PredictorError, Result};
 pub use model::{AlignmentModel, ModelConfig, WeightMode};
 pub use predict::{CheckpointConfig, Prediction, RefInput, load_checkpoint, save_checkpoint, unit};
+pub use registry::{Registry, RegistryEntry};

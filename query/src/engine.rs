@@ -1,7 +1,7 @@
 //! The long-lived query engine: memory, index, models and predictor loaded once, then one call per query.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use image::{GrayImage, Luma, RgbImage};
@@ -12,8 +12,8 @@ use raap_models::{
 };
 use raap_predictor::cache::{TokenCache, decode_crop, pool_tokens};
 use raap_predictor::{
-    AlignmentModel, CheckpointConfig, DenseFeatures, RefInput, TransferOptions, crop_px_to_frame, load_checkpoint,
-    transfer_contact,
+    AlignmentModel, CheckpointConfig, DenseFeatures, RefInput, Registry, TransferOptions, crop_px_to_frame,
+    load_checkpoint, transfer_contact,
 };
 use raap_schemas::{MemoryDir, MemoryEntry};
 use serde::Serialize;
@@ -77,12 +77,59 @@ fn ram_direction(
     Ok(raap_predictor::ram::direction_of(&pts).unwrap_or(top.direction))
 }
 
+/// One loaded alignment model and where it came from.
+struct LoadedCheckpoint {
+    path: PathBuf,
+    model: AlignmentModel,
+    config: CheckpointConfig,
+}
+
+type Checkpoints = (Vec<LoadedCheckpoint>, Option<Registry>, std::collections::HashMap<String, usize>, usize);
+
+/// The default checkpoint and every registered one (each folder loaded once), the task keys each serves, and
+/// which one is the default.
+fn load_checkpoints(opts: &EngineOptions) -> Result<Checkpoints, QueryError> {
+    let registry = if opts.use_registry { Registry::load(&opts.memory)? } else { None };
+    let entries = registry.as_ref().map(|r| r.checkpoints.clone()).unwrap_or_default();
+    let mut loaded: Vec<LoadedCheckpoint> = Vec::new();
+    let canon = |p: &Path| std::fs::canonicalize(p).unwrap_or_else(|_| p.to_path_buf());
+    let load = |dir: PathBuf, loaded: &mut Vec<LoadedCheckpoint>| -> Result<usize, QueryError> {
+        if let Some(i) = loaded.iter().position(|c| canon(&c.path) == canon(&dir)) {
+            return Ok(i);
+        }
+        let (model, config) = load_checkpoint(&dir)?;
+        loaded.push(LoadedCheckpoint { path: dir, model, config });
+        Ok(loaded.len() - 1)
+    };
+    let default_exists = opts.checkpoint.join(raap_predictor::predict::CONFIG_FILE).exists();
+    // Without a registry the default must load (its error names what is missing).
+    let default =
+        if default_exists || entries.is_empty() { Some(load(opts.checkpoint.clone(), &mut loaded)?) } else { None };
+    let mut by_task = std::collections::HashMap::new();
+    for e in &entries {
+        let i = load(Registry::resolve(&opts.memory, e), &mut loaded)?;
+        by_task.insert(e.task_key.clone(), i);
+    }
+    // Merged tasks come after every task's own entry.
+    for e in &entries {
+        let i = by_task[&e.task_key];
+        for m in &e.merged {
+            by_task.entry(m.clone()).or_insert(i);
+        }
+    }
+    Ok((loaded, registry, by_task, default.unwrap_or(0)))
+}
+
 /// Where to find what the engine loads.
 #[derive(Debug, Clone)]
 pub struct EngineOptions {
     pub memory: PathBuf,
-    /// Predictor checkpoint folder (config.json + model.safetensors).
+    /// Predictor checkpoint folder (config.json + model.safetensors): the model of tasks the memory's
+    /// checkpoint registry (`<memory>/checkpoints.json`, written by `raap-train`) does not cover. When it does
+    /// not exist and the registry has entries, the registry's first entry serves those.
     pub checkpoint: PathBuf,
+    /// Use the memory's checkpoint registry (off when the caller names a checkpoint for everything).
+    pub use_registry: bool,
     pub models: Option<PathBuf>,
     pub segmenter: QuerySegmenter,
     pub task_groups: Option<PathBuf>,
@@ -115,6 +162,8 @@ pub struct Answer {
     pub contact_score: f32,
     pub crop_box: [u32; 4],
     pub matched_tasks: Vec<TaskMatch>,
+    /// The checkpoint folder whose model predicted the direction (the registry's pick for the matched task).
+    pub checkpoint: String,
     pub references: Vec<ReferenceOut>,
     /// Milliseconds per stage.
     pub timings_ms: BTreeMap<&'static str, f64>,
@@ -131,8 +180,11 @@ pub struct Engine {
     image: OnnxImageEncoder,
     text: BertTextEncoder,
     segmenter: OnnxSegmenter,
-    model: AlignmentModel,
-    ckpt: CheckpointConfig,
+    /// Every loaded checkpoint; `by_task` maps the registry's task keys (own, then merged) to them.
+    checkpoints: Vec<LoadedCheckpoint>,
+    registry: Option<Registry>,
+    by_task: std::collections::HashMap<String, usize>,
+    default_checkpoint: usize,
     cache: TokenCache,
     filter: TaskFilterConfig,
     /// Task text → its embedding: an operator repeats the same few tasks, and MiniLM costs ~50 ms a call.
@@ -170,8 +222,9 @@ impl Engine {
         })?;
         load_ms.insert("models", ms_since(t));
         let t = Instant::now();
-        let (model, ckpt) = load_checkpoint(&opts.checkpoint)?;
+        let (checkpoints, registry, by_task, default_checkpoint) = load_checkpoints(opts)?;
         load_ms.insert("checkpoint", ms_since(t));
+        let ckpt = &checkpoints[default_checkpoint].config;
 
         let mem_model = &memory.manifest().embedding_model.id;
         let mut problems = Vec::new();
@@ -181,11 +234,26 @@ impl Engine {
         if index.model_id() != mem_model {
             problems.push(format!("index {:?} vs memory {mem_model:?} (rebuild: raap-index build)", index.model_id()));
         }
-        if ckpt.backbone_id != *mem_model {
-            problems.push(format!(
-                "checkpoint backbone {:?} vs memory {mem_model:?} (retrain: raap-train)",
-                ckpt.backbone_id
-            ));
+        for c in &checkpoints {
+            if c.config.backbone_id != *mem_model {
+                problems.push(format!(
+                    "checkpoint {} backbone {:?} vs memory {mem_model:?} (retrain: raap-train)",
+                    c.path.display(),
+                    c.config.backbone_id
+                ));
+            }
+            // One token cache serves them all: the pooling and token width must agree.
+            if (c.config.token_pool, c.config.model.token_dim) != (ckpt.token_pool, ckpt.model.token_dim) {
+                problems.push(format!(
+                    "checkpoint {} pools tokens {}× ({} wide), {} pools {}× ({} wide): retrain one with the other's --pool",
+                    c.path.display(),
+                    c.config.token_pool,
+                    c.config.model.token_dim,
+                    checkpoints[default_checkpoint].path.display(),
+                    ckpt.token_pool,
+                    ckpt.model.token_dim
+                ));
+            }
         }
         if let Some(t) = index.text_model_id()
             && t != text.info().id
@@ -213,8 +281,10 @@ impl Engine {
             image,
             text,
             segmenter,
-            model,
-            ckpt,
+            checkpoints,
+            registry,
+            by_task,
+            default_checkpoint,
             cache,
             filter,
             task_embeddings: Default::default(),
@@ -230,9 +300,22 @@ impl Engine {
         &self.entries[row as usize]
     }
 
-    /// The most references the checkpoint's model takes.
+    /// The most references every checkpoint's model takes.
     pub fn max_k(&self) -> usize {
-        self.ckpt.model.max_refs
+        self.checkpoints.iter().map(|c| c.config.model.max_refs).min().unwrap_or(0)
+    }
+
+    /// The memory's checkpoint registry, if it has one.
+    pub fn registry(&self) -> Option<&Registry> {
+        self.registry.as_ref()
+    }
+
+    /// The checkpoint serving a query whose top reference has task `top_task` and whose task filter matched
+    /// `matches` (best first): the registry's entry for the first of them it covers, else the default.
+    fn checkpoint_for(&self, top_task: &str, matches: &[TaskMatch]) -> &LoadedCheckpoint {
+        let keys = std::iter::once(raap_schemas::task_key(top_task)).chain(matches.iter().map(|m| m.task.clone()));
+        let i = keys.into_iter().find_map(|k| self.by_task.get(&k).copied()).unwrap_or(self.default_checkpoint);
+        &self.checkpoints[i]
     }
 
     fn crop(&self, q: &Query) -> Result<ObjectCrop, QueryError> {
@@ -312,7 +395,8 @@ impl Engine {
             .zip(&refs_used)
             .map(|((tok, e), h)| RefInput { tokens: &tok.tokens, direction: e.direction, similarity: h.similarity })
             .collect();
-        let mut pred = self.model.predict(&pool_tokens(&qf, self.ckpt.token_pool).0, &inputs)?;
+        let ck = self.checkpoint_for(&top.task, &filter.matches);
+        let mut pred = ck.model.predict(&pool_tokens(&qf, ck.config.token_pool).0, &inputs)?;
         if method == DirectionMethod::Ram {
             pred.direction = ram_direction(top, &q_dense, &t_dense, &transfer_opts, &crop)?;
         }
@@ -359,6 +443,7 @@ impl Engine {
             contact_score: transfer.cosine,
             crop_box: [b.x0, b.y0, b.x1, b.y1],
             matched_tasks: filter.matches.clone(),
+            checkpoint: ck.path.display().to_string(),
             references,
             timings_ms: timings,
             lifted,

@@ -219,3 +219,48 @@ fn lifts_the_answer_to_3d() {
     let out = raap_query(&["--memory", &f.memory, "--image", &f.query, "--task", "x", "--depth", "d.png"]);
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
 }
+
+/// Checkpoints belong to the memory (issue 23): with a drawer model in the registry, "open the drawer" is
+/// answered by it and "pick up the cup" (no entry) by `<memory>/checkpoint`; a `--checkpoint` named on the
+/// command line serves every task.
+#[test]
+fn the_memorys_registry_picks_each_tasks_checkpoint() {
+    let f = fixture();
+    let mem = Path::new(&f.memory);
+    let drawer = mem.join("checkpoints/open_drawer");
+    let (model, cfg) = raap_predictor::load_checkpoint(&mem.join("checkpoint")).unwrap();
+    raap_predictor::save_checkpoint(&drawer, &model, &cfg).unwrap();
+    raap_predictor::Registry::register(mem, "open drawer", &[], &drawer).unwrap();
+    let ask = |task: &str, extra: &[&str]| -> serde_json::Value {
+        let args = [
+            vec![
+                "--memory",
+                &f.memory,
+                "--image",
+                &f.query,
+                "--task",
+                task,
+                "-k",
+                "2",
+                "--box",
+                "20,20,220,170",
+                "--json",
+            ],
+            extra.to_vec(),
+        ]
+        .concat();
+        let out = raap_query(&args);
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        serde_json::from_slice(&out.stdout).unwrap()
+    };
+    let used = |a: &serde_json::Value| a["checkpoint"].as_str().unwrap().to_string();
+    assert!(used(&ask("open the drawer", &[])).ends_with("checkpoints/open_drawer"));
+    assert!(used(&ask("pick up the cup", &[])).ends_with("memory/checkpoint"));
+    let named = mem.join("checkpoint").display().to_string();
+    assert_eq!(used(&ask("open the drawer", &["--checkpoint", &named])), named);
+    // A registry entry whose folder is gone is an error naming it, not a silent fallback.
+    std::fs::remove_dir_all(&drawer).unwrap();
+    let out = raap_query(&cup_query(&f));
+    assert_ne!(out.status.code(), Some(0));
+    assert!(stderr(&out).contains("open_drawer"), "{}", stderr(&out));
+}

@@ -52,7 +52,8 @@ struct EngineArgs {
     /// Affordance memory folder (with its index and checkpoint); needed for raap and ram.
     #[arg(long)]
     memory: Option<PathBuf>,
-    /// Predictor checkpoint folder (default: <memory>/checkpoint).
+    /// Predictor checkpoint folder for every task (default: the memory's registry, `<memory>/checkpoints.json`,
+    /// picks each task's model; `<memory>/checkpoint` serves the tasks it does not cover).
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// A task's own checkpoint, `TASK=DIR` (repeatable; RAAP trains one model per task): e.g.
@@ -132,31 +133,36 @@ struct Engines {
 }
 
 impl Engines {
-    fn checkpoint(&self, task: Task) -> anyhow::Result<PathBuf> {
+    /// The checkpoint named for `task` (`--checkpoint-for`, else `--checkpoint`), and whether it was named:
+    /// an unnamed one is `<memory>/checkpoint` with the memory's registry choosing per task.
+    fn checkpoint(&self, task: Task) -> anyhow::Result<(PathBuf, bool)> {
         let Some(memory) = &self.args.memory else {
             return Err(UsageError("--memory is needed for the raap and ram methods".into()).into());
         };
-        Ok(self
+        let named = self
             .args
             .checkpoint_for
             .iter()
             .find(|(t, _)| *t == task)
             .map(|(_, d)| d.clone())
-            .or_else(|| self.args.checkpoint.clone())
-            .unwrap_or_else(|| memory.join("checkpoint")))
+            .or_else(|| self.args.checkpoint.clone());
+        Ok(match named {
+            Some(d) => (d, true),
+            None => (memory.join("checkpoint"), false),
+        })
     }
 
     fn get(&mut self, task: Task) -> anyhow::Result<&Engine> {
-        let ckpt = self.checkpoint(task)?;
+        let (ckpt, named) = self.checkpoint(task)?;
         if !self.open.contains_key(&ckpt) {
-            let engine = open_engine(&self.args, &ckpt)?;
+            let engine = open_engine(&self.args, &ckpt, !named)?;
             self.open.insert(ckpt.clone(), engine);
         }
         Ok(&self.open[&ckpt])
     }
 }
 
-fn open_engine(args: &EngineArgs, checkpoint: &Path) -> anyhow::Result<Engine> {
+fn open_engine(args: &EngineArgs, checkpoint: &Path, use_registry: bool) -> anyhow::Result<Engine> {
     let Some(memory) = &args.memory else {
         return Err(UsageError("--memory is needed for the raap and ram methods".into()).into());
     };
@@ -164,6 +170,7 @@ fn open_engine(args: &EngineArgs, checkpoint: &Path) -> anyhow::Result<Engine> {
     let opts = EngineOptions {
         memory: memory.clone(),
         checkpoint,
+        use_registry,
         models: None,
         segmenter: QuerySegmenter::Saliency,
         task_groups: None,

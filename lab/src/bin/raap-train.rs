@@ -42,9 +42,13 @@ struct Args {
     /// Tasks merged with it for retrieval (repeatable); they only serve as references.
     #[arg(long)]
     merge: Vec<String>,
-    /// Checkpoint folder to write.
+    /// Checkpoint folder to write (default: `<memory>/checkpoints/<task key>`).
     #[arg(long)]
-    out: PathBuf,
+    out: Option<PathBuf>,
+    /// Do not record the checkpoint in the memory's registry (`<memory>/checkpoints.json`), through which the
+    /// query engine picks each task's model: for experiments.
+    #[arg(long)]
+    no_register: bool,
     /// References per query K (0: the no-reference model).
     #[arg(long, default_value_t = 3)]
     k: usize,
@@ -96,6 +100,8 @@ fn main() -> ExitCode {
         }
         let n =
             MemoryDir::open(&a.memory).with_context(|| format!("open memory {}", a.memory.display()))?.manifest().rows;
+        let key = raap_schemas::task_key(&a.task);
+        let out = a.out.clone().unwrap_or_else(|| a.memory.join("checkpoints").join(key.replace(' ', "_")));
         let req = TrainRequest {
             merge: a.merge.clone(),
             k: a.k,
@@ -113,7 +119,7 @@ fn main() -> ExitCode {
             seed: a.seed,
             all: a.all,
             flip: !a.no_flip,
-            ..TrainRequest::new(&a.memory, &a.task, &a.out)
+            ..TrainRequest::new(&a.memory, &a.task, &out)
         };
         let tokens = raap_cli::bar(n as u64, "tokens");
         let epochs = raap_cli::bar(a.epochs as u64, "epochs");
@@ -128,6 +134,11 @@ fn main() -> ExitCode {
             },
         )?;
         epochs.finish_and_clear();
+        if !a.no_register {
+            let merged: Vec<String> = a.merge.iter().map(|m| raap_schemas::task_key(m)).collect();
+            raap_predictor::Registry::register(&a.memory, &t.task_key, &merged, &out)
+                .context("registering the checkpoint in the memory")?;
+        }
         raap_cli::emit(a.output, &t.training, |_| {
             format!(
                 "trained {} on {} samples: {} epochs in {:.1} s, final loss {:.4}, test MAE {}\ncheckpoint: {}",
@@ -137,7 +148,7 @@ fn main() -> ExitCode {
                 t.seconds,
                 t.final_loss.unwrap_or(f32::NAN),
                 t.test_mae_deg.map_or("n/a".into(), |m| format!("{m:.2}°")),
-                a.out.display()
+                out.display()
             )
         })
     })

@@ -32,7 +32,8 @@ struct EngineArgs {
     /// Memory folder (made by raap-ingest, indexed by raap-index build).
     #[arg(long)]
     memory: Option<PathBuf>,
-    /// Predictor checkpoint folder (made by raap-train); default: <memory>/checkpoint.
+    /// Predictor checkpoint folder (made by raap-train) for every task; default: the memory's registry
+    /// (`<memory>/checkpoints.json`) picks each task's model, `<memory>/checkpoint` serves the others.
     #[arg(long)]
     checkpoint: Option<PathBuf>,
     /// Models config (TOML); default: the offline models.
@@ -121,6 +122,7 @@ impl EngineArgs {
         let memory = self.memory.clone().ok_or_else(|| UsageError("--memory DIR is required".into()))?;
         Ok(EngineOptions {
             checkpoint: self.checkpoint.clone().unwrap_or_else(|| memory.join("checkpoint")),
+            use_registry: self.checkpoint.is_none(),
             memory,
             models: self.models.clone(),
             segmenter: self.segmenter,
@@ -158,8 +160,15 @@ fn as_usage(e: RequestError) -> anyhow::Error {
 
 pub fn render(a: &Answer) -> String {
     let mut s = format!(
-        "task {:?}\ncontact  ({:.1}, {:.1}) px   (match cosine {:.2})\ndirection ({:+.3}, {:+.3})  {:.1}°\nreferences:\n",
-        a.task, a.contact_px[0], a.contact_px[1], a.contact_score, a.direction[0], a.direction[1], a.angle_deg
+        "task {:?}\ncontact  ({:.1}, {:.1}) px   (match cosine {:.2})\ndirection ({:+.3}, {:+.3})  {:.1}°  (model {})\nreferences:\n",
+        a.task,
+        a.contact_px[0],
+        a.contact_px[1],
+        a.contact_score,
+        a.direction[0],
+        a.direction[1],
+        a.angle_deg,
+        a.checkpoint
     );
     for r in &a.references {
         s += &format!(
