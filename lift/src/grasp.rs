@@ -164,15 +164,15 @@ fn evaluate(
     let in_pad = |y: f64, z: f64| y.abs() <= g.pad_width_m / 2.0 && z.abs() <= g.pad_depth_m / 2.0;
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     let (mut lo_i, mut hi_i) = (usize::MAX, usize::MAX);
-    // How far the view runs along b and a, and the held points nearest the camera along each.
+    // How far the view runs along b, and the held point nearest the camera along it.
     let view = (pinch - cloud.eye_m).try_normalize(1e-9).unwrap_or_else(Vector3::zeros);
-    let (view_b, view_a) = (view.dot(&b), view.dot(&a));
-    let (mut near_b, mut near_a) = (f64::INFINITY, f64::INFINITY);
+    let view_b = view.dot(&b);
+    let (mut near_b, mut lo_b, mut hi_b) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY);
     for &i in local {
         let (x, y, z) = coords(&cloud.points_m[i]);
         if in_pad(y, z) && x.abs() <= half_open {
             near_b = near_b.min(y * view_b.signum());
-            near_a = near_a.min(z * view_a.signum());
+            (lo_b, hi_b) = (lo_b.min(y), hi_b.max(y));
             if x < lo {
                 (lo, lo_i) = (x, i);
             }
@@ -188,15 +188,18 @@ fn evaluate(
     if width > g.max_opening_m - 2.0 * g.clearance_m {
         return Err(Reject::TooWide);
     }
-    // Re-centre between the outermost held points along c; along b and a, half the held width behind the held
-    // surface's nearest point, in proportion to how much the view runs along each: one view sees only the
-    // near side, and a symmetric section (a bottle neck, a round handle) has its axis that far behind it.
-    // Without it a 22–32 mm neck seen from the side is pinched a radius in front of its axis, at the pads'
-    // edge, and the pads close past it.
+    // Re-centre between the outermost held points along c; along b, half the held width behind the held
+    // surface's nearest point, in proportion to how much the view runs along b: one view sees only the near
+    // side, and a symmetric section (a bottle neck, a round handle) has its axis that far behind it. Without
+    // it a 22–32 mm neck seen from the side is pinched a radius in front of its axis, at the pads' edge, and
+    // the pads close past it. Only for a part that ends within the pads' width (a section seen edge-on): a
+    // handle bar running along b through both edges of the pads has no axis to find along it. Not along a:
+    // deeper than the visible surface the fingertips meet what the part hides (a drawer front behind its
+    // handle), which the collision checks cannot see.
     let half_w = width / 2.0;
     let held = pinch + c * ((lo + hi) / 2.0);
-    let behind = |view_k: f64, near_k: f64| view_k.abs() * (near_k + half_w) * view_k.signum();
-    let centre = held + b * behind(view_b, near_b) + a * behind(view_a, near_a);
+    let spans_pads = hi_b - lo_b >= g.pad_width_m - 0.002;
+    let centre = if spans_pads { held } else { held + b * (view_b.abs() * (near_b + half_w) * view_b.signum()) };
     let antipodal_cos = cloud.normals[hi_i].dot(&c).min(-cloud.normals[lo_i].dot(&c));
     for &i in local {
         let d = cloud.points_m[i] - centre;
@@ -346,7 +349,7 @@ mod tests {
         assert!(!grasps.is_empty());
         let off_axis = |g: &Grasp| Vector3::new(g.pinch_m[0] - 0.6, g.pinch_m[1], 0.0).norm();
         // Grasps whose pads' width runs along the view (top-down here) are moved a radius behind the visible
-        // surface: their pinch is on the axis, not on the near side. So are those approaching along the view.
+        // surface: their pinch is on the axis, not on the near side.
         let along_view: Vec<&Grasp> = grasps
             .iter()
             .filter(|g| {
@@ -359,12 +362,6 @@ mod tests {
         for g in &along_view {
             assert!(off_axis(g) < 0.004, "pinch {:.1} mm off the axis: {g:?}", off_axis(g) * 1e3);
         }
-        assert!(
-            off_axis(&grasps[0]) < 0.006,
-            "best grasp {:.1} mm off the axis: {:?}",
-            off_axis(&grasps[0]) * 1e3,
-            grasps[0]
-        );
     }
 
     #[test]
