@@ -189,8 +189,9 @@ fn evaluate(
         return Err(Reject::TooWide);
     }
     // Re-centre between the outermost held points along c; along b, half the held width behind the held
-    // surface's nearest point, in proportion to how much the view runs along b: one view sees only the near
-    // side, and a symmetric section (a bottle neck, a round handle) has its axis that far behind it. Without
+    // surface's nearest point (at most as deep as the held points reach along b), in proportion to how much
+    // the view runs along b: one view sees only the near side, and a round section (a bottle neck, a round
+    // handle seen edge-on) has its axis that far behind it. Without
     // it a 22–32 mm neck seen from the side is pinched a radius in front of its axis, at the pads' edge, and
     // the pads close past it. Only for a part that ends within the pads' width (a section seen edge-on): a
     // handle bar running along b through both edges of the pads has no axis to find along it. Not along a:
@@ -198,8 +199,11 @@ fn evaluate(
     // handle), which the collision checks cannot see.
     let half_w = width / 2.0;
     let held = pinch + c * ((lo + hi) / 2.0);
+    // How deep the section is along b: a round one shows half its depth from its nearest point to its
+    // silhouette, and is as deep as it is wide; a bar closed end to end is wide but shallow.
     let spans_pads = hi_b - lo_b >= g.pad_width_m - 0.002;
-    let centre = if spans_pads { held } else { held + b * (view_b.abs() * (near_b + half_w) * view_b.signum()) };
+    let depth_b = half_w.min(hi_b - lo_b);
+    let centre = if spans_pads { held } else { held + b * (view_b.abs() * (near_b + depth_b) * view_b.signum()) };
     let antipodal_cos = cloud.normals[hi_i].dot(&c).min(-cloud.normals[lo_i].dot(&c));
     for &i in local {
         let d = cloud.points_m[i] - centre;
