@@ -318,7 +318,10 @@ async fn make_plan(
         })?;
     tracing::info!(request_id = %rid.0, plan = %id, waypoints = plan.waypoints.len(), "planned");
     let v = json!({"plan": &plan, "query": query, "request_id": rid.0});
-    app.shared.plans.lock().expect("plans lock").insert(id, plan);
+    let mut plans = app.shared.plans.lock().expect("plans lock");
+    plans.insert(id, plan);
+    crate::plan::keep_recent(&mut plans);
+    drop(plans);
     Ok(Json(v))
 }
 

@@ -148,9 +148,38 @@ impl Plan {
     }
 }
 
+/// How many plans the daemon keeps: a client plans, dry-runs and executes one plan at a time, and a
+/// long-lived daemon must not keep every plan it ever made (the load drill's RSS grew by its plans).
+pub const KEPT_PLANS: usize = 64;
+
+/// Drops the oldest entries of a map keyed by plan id (`plan-<n>-<hex>`, `n` counting up) beyond
+/// [`KEPT_PLANS`]; an id dropped is then unknown (404), as any other.
+pub fn keep_recent<V>(plans: &mut std::collections::HashMap<String, V>) {
+    if plans.len() <= KEPT_PLANS {
+        return;
+    }
+    let seq = |id: &str| id.split('-').nth(1).and_then(|n| n.parse::<u64>().ok()).unwrap_or(0);
+    let mut ids: Vec<(u64, String)> = plans.keys().map(|k| (seq(k), k.clone())).collect();
+    ids.sort();
+    for (_, id) in ids.iter().take(plans.len() - KEPT_PLANS) {
+        plans.remove(id);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn only_the_newest_plans_are_kept() {
+        let mut plans: std::collections::HashMap<String, usize> = Default::default();
+        for n in 1..=200usize {
+            plans.insert(format!("plan-{n:04}-{:08x}", n * 7919), n);
+            keep_recent(&mut plans);
+        }
+        assert_eq!(plans.len(), KEPT_PLANS);
+        assert!(plans.values().all(|&n| n > 200 - KEPT_PLANS), "the oldest went first");
+    }
 
     fn plan(ee_z: f64, qd: f64) -> Plan {
         let w = |phase: &str, t| Waypoint {

@@ -239,6 +239,7 @@ impl Backend for FrankaBackend {
             });
         }
         self.plans.insert(id.into(), Move { q0: s.q, q1, duration_s, ee_target_m: *ee_target_m });
+        crate::plan::keep_recent(&mut self.plans);
         Ok(Plan {
             id: id.into(),
             request_id: request_id.into(),

@@ -379,6 +379,7 @@ impl Backend for MujocoBackend {
             dry_run: None,
         };
         self.plans.insert(id.into(), (gp, direction, opts));
+        crate::plan::keep_recent(&mut self.plans);
         Ok(plan)
     }
 
