@@ -84,7 +84,7 @@ struct LoadedCheckpoint {
     config: CheckpointConfig,
 }
 
-type Checkpoints = (Vec<LoadedCheckpoint>, Option<Registry>, std::collections::HashMap<String, usize>, usize);
+type Checkpoints = (Vec<LoadedCheckpoint>, std::collections::HashMap<String, usize>, usize);
 
 /// The default checkpoint and every registered one (each folder loaded once), the task keys each serves, and
 /// which one is the default.
@@ -117,7 +117,7 @@ fn load_checkpoints(opts: &EngineOptions) -> Result<Checkpoints, QueryError> {
             by_task.entry(m.clone()).or_insert(i);
         }
     }
-    Ok((loaded, registry, by_task, default.unwrap_or(0)))
+    Ok((loaded, by_task, default.unwrap_or(0)))
 }
 
 /// Where to find what the engine loads.
@@ -182,7 +182,6 @@ pub struct Engine {
     segmenter: OnnxSegmenter,
     /// Every loaded checkpoint; `by_task` maps the registry's task keys (own, then merged) to them.
     checkpoints: Vec<LoadedCheckpoint>,
-    registry: Option<Registry>,
     by_task: std::collections::HashMap<String, usize>,
     default_checkpoint: usize,
     cache: TokenCache,
@@ -222,7 +221,7 @@ impl Engine {
         })?;
         load_ms.insert("models", ms_since(t));
         let t = Instant::now();
-        let (checkpoints, registry, by_task, default_checkpoint) = load_checkpoints(opts)?;
+        let (checkpoints, by_task, default_checkpoint) = load_checkpoints(opts)?;
         load_ms.insert("checkpoint", ms_since(t));
         let ckpt = &checkpoints[default_checkpoint].config;
 
@@ -282,7 +281,6 @@ impl Engine {
             text,
             segmenter,
             checkpoints,
-            registry,
             by_task,
             default_checkpoint,
             cache,
@@ -303,11 +301,6 @@ impl Engine {
     /// The most references every checkpoint's model takes.
     pub fn max_k(&self) -> usize {
         self.checkpoints.iter().map(|c| c.config.model.max_refs).min().unwrap_or(0)
-    }
-
-    /// The memory's checkpoint registry, if it has one.
-    pub fn registry(&self) -> Option<&Registry> {
-        self.registry.as_ref()
     }
 
     /// The checkpoint serving a query whose top reference has task `top_task` and whose task filter matched

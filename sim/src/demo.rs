@@ -124,20 +124,21 @@ impl Sim {
     }
 
     pub fn arm_q(&self) -> ArmQ {
-        let mut q = ArmQ::zeros(self.idx.dof());
-        for (qi, &adr) in q.iter_mut().zip(&self.idx.qpos) {
-            *qi = self.data.qpos()[adr];
-        }
-        q
+        self.gather(self.data.qpos(), &self.idx.qpos)
     }
 
     /// Joint velocities of the arm (rad/s).
     pub fn arm_qvel(&self) -> ArmQ {
-        let mut v = ArmQ::zeros(self.idx.dof());
-        for (vi, &adr) in v.iter_mut().zip(&self.idx.dof) {
-            *vi = self.data.qvel()[adr];
+        self.gather(self.data.qvel(), &self.idx.dof)
+    }
+
+    /// The arm's entries of a MuJoCo state vector, by address.
+    fn gather(&self, from: &[f64], adr: &[usize]) -> ArmQ {
+        let mut q = ArmQ::zeros(adr.len());
+        for (qi, &a) in q.iter_mut().zip(adr) {
+            *qi = from[a];
         }
-        v
+        q
     }
 
     /// Position command with gravity/Coriolis feed-forward: a servo `kp (ctrl − q) − kv q̇` then holds
