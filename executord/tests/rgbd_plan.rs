@@ -140,8 +140,9 @@ fn an_rgbd_plan_without_a_memory_or_with_a_bad_depth_is_refused_naming_why() {
 /// The drawer opened through the API with the memory's prediction (issue 21): the camera frame and "open the
 /// drawer" in, the engine's contact and direction planned, dry-run, executed on the MuJoCo backend, and the
 /// drawer judged open. The scene is one the memory's 12 demonstrations serve: of scenes 1–20 its predictions
-/// open 1 (seed 15; `raap-exec eval --methods raap` on this memory, docs/BENCHMARKS.md "Executor daemon") —
-/// elsewhere the transferred contact misses the handle (issue 23). What this test holds is the whole path.
+/// open 2 (seeds 8 and 13; `raap-exec eval --methods raap` on this memory, crops from the episodes' first
+/// frames, docs/BENCHMARKS.md "Executor daemon"; with contact-frame crops it was 1 of 20, seed 15) — elsewhere
+/// the transferred contact misses the handle (issue 23). What this test holds is the whole path.
 #[test]
 fn a_drawer_is_opened_through_the_api_with_the_memorys_prediction() {
     let task = Task::OpenDrawer;
@@ -164,4 +165,4 @@ fn a_drawer_is_opened_through_the_api_with_the_memorys_prediction() {
     assert!(outcome["object_motion"].as_f64().unwrap() >= 0.1, "{outcome:#}");
 }
 
-const DRAWER_SCENE_SEED: u64 = 15;
+const DRAWER_SCENE_SEED: u64 = 8;

@@ -7,7 +7,12 @@ mod common;
 use common::*;
 use raap_formats::droid::keys::h5;
 use raap_formats::droid::raw::{find_episode_dirs, read_candidates, read_raw_episode, write_raw_episode};
-use raap_formats::droid::{DroidOptions, ExteriorCamera, RecordedAt, zed2_fallback_intrinsics};
+use raap_formats::droid::{CropFrame, DroidOptions, ExteriorCamera, RecordedAt, zed2_fallback_intrinsics};
+
+/// The readers' contact-frame option: these tests check that the frame returned is the contact step's.
+fn contact_opts() -> DroidOptions {
+    DroidOptions { crop_frame: raap_formats::droid::CropFrame::Contact, ..DroidOptions::default() }
+}
 
 fn dist(a: [f32; 2], b: [f64; 2]) -> f64 {
     ((a[0] as f64 - b[0]).powi(2) + (a[1] as f64 - b[1]).powi(2)).sqrt()
@@ -71,7 +76,7 @@ fn raw_episodes_round_trip_and_bad_ones_are_reported() {
     std::fs::write(e_dir.join("recordings/MP4/20521388.mp4"), b"").unwrap();
 
     assert_eq!(find_episode_dirs(root.path()).unwrap().len(), 5);
-    let got: Vec<_> = read_candidates(root.path(), &DroidOptions::default()).unwrap().collect();
+    let got: Vec<_> = read_candidates(root.path(), &contact_opts()).unwrap().collect();
     let errs: Vec<String> = got.iter().filter_map(|r| r.as_ref().err().map(|e| e.to_string())).collect();
     assert_eq!(errs.len(), 3, "{errs:?}");
     assert!(errs.iter().any(|e| e.contains("Sat_Jul__8_10:00:00_2023: metadata: no metadata_<id>.json")), "{errs:?}");
@@ -96,7 +101,18 @@ fn raw_episodes_round_trip_and_bad_ones_are_reported() {
     }
     // A flag's intrinsics win over the file and the fallback.
     let flag = raap_schemas::Intrinsics { fx: 1000.0, fy: 1000.0, cx: 640.0, cy: 360.0, width: 1280, height: 720 };
-    let opts = DroidOptions { intrinsics: Some(flag), ..DroidOptions::default() };
+    let opts = DroidOptions { intrinsics: Some(flag), ..contact_opts() };
     let c = raap_formats::droid::raw::read_episode_candidate(&dir_b, "b", &opts).unwrap();
     assert_eq!(c.intrinsics.unwrap().fx, 500.0, "scaled from 1280×720 to the 640×360 frames");
+    // The crop from the first frame: step 0's pixels (the marker where the gripper starts), the same contact
+    // and path, and the entry keyed by frame 0.
+    let at_contact = raap_formats::droid::raw::read_episode_candidate(&dir_b, "b", &contact_opts()).unwrap();
+    let opts = DroidOptions { crop_frame: CropFrame::First, ..contact_opts() };
+    let first = raap_formats::droid::raw::read_episode_candidate(&dir_b, "b", &opts).unwrap();
+    assert_eq!(first.frame_index, 0);
+    assert_eq!(first.trajectory_px, at_contact.trajectory_px);
+    let seen = red_centroid(&first.frame).map(|v| v as f32);
+    let start = project(&kb, ee_world(0));
+    assert!(dist(seen, start) < 2.0, "{seen:?} vs {start:?}");
+    assert!(dist(seen, project(&kb, ee_world(CONTACT_STEP))) > 10.0, "a different frame");
 }

@@ -14,6 +14,11 @@ use raap_formats::droid::rlds::{
 use raap_formats::droid::{DroidOptions, ExteriorCamera, RotationConvention, zed2_fallback_intrinsics};
 use raap_formats::example::Example;
 
+/// The readers' contact-frame option: these tests check that the frame returned is the contact step's.
+fn contact_opts() -> DroidOptions {
+    DroidOptions { crop_frame: raap_formats::droid::CropFrame::Contact, ..DroidOptions::default() }
+}
+
 fn dist(a: [f32; 2], b: [f64; 2]) -> f64 {
     ((a[0] as f64 - b[0]).powi(2) + (a[1] as f64 - b[1]).powi(2)).sqrt()
 }
@@ -80,7 +85,7 @@ fn writes_the_tfds_layout_and_reads_contact_and_path() {
     assert_eq!(ex.float_list(k::ACTION).unwrap().len(), STEPS * 7);
     assert_eq!(ex.float_list(k::JOINT_POSITION).unwrap().len(), STEPS * 7);
 
-    let got: Vec<_> = read_candidates(dir.path(), &DroidOptions::default()).unwrap().collect();
+    let got: Vec<_> = read_candidates(dir.path(), &contact_opts()).unwrap().collect();
     assert_eq!(got.len(), 3);
     let kk = zed2_fallback_intrinsics(320, 180);
     for (c, task) in
@@ -111,7 +116,7 @@ fn writes_the_tfds_layout_and_reads_contact_and_path() {
     assert!(e.contains("steps/language_instruction: empty in all three"), "{e}");
 
     // The rotation convention is a real option: reading Euler angles as a rotation vector moves the camera.
-    let opts = DroidOptions { rotation: RotationConvention::RotationVector, ..DroidOptions::default() };
+    let opts = DroidOptions { rotation: RotationConvention::RotationVector, ..contact_opts() };
     let other = read_candidates(dir.path(), &opts).unwrap().next().unwrap();
     match other {
         Ok(c) => assert!(dist(c.trajectory_px[0], project(&kk, ee_world(CONTACT_STEP))) > 20.0),
@@ -130,7 +135,7 @@ fn camera_two_and_given_intrinsics() {
     }
     ep.extrinsics_exterior_1 = [0.0, 0.0, 2.0, 0.0, 0.0, 0.0];
     write_rlds(dir.path(), &[ep], 10).unwrap();
-    let opts = DroidOptions { camera: ExteriorCamera::Two, intrinsics: Some(k2), ..DroidOptions::default() };
+    let opts = DroidOptions { camera: ExteriorCamera::Two, intrinsics: Some(k2), ..contact_opts() };
     let c = read_candidates(dir.path(), &opts).unwrap().next().unwrap().unwrap();
     assert!(dist(c.trajectory_px[0], project(&k2, ee_world(CONTACT_STEP))) < 2.0);
     assert!(dist(c.trajectory_px[0], red_centroid(&c.frame)) < 2.0);
@@ -179,7 +184,7 @@ fn bad_records_are_per_episode_errors_and_the_batch_goes_on() {
     framed.truncate(framed.len() - 1000);
     std::fs::write(&extra, &framed).unwrap();
 
-    let got: Vec<_> = read_candidates(dir.path(), &DroidOptions::default()).unwrap().collect();
+    let got: Vec<_> = read_candidates(dir.path(), &contact_opts()).unwrap().collect();
     let errs: Vec<String> = got.iter().filter_map(|r| r.as_ref().err().map(|e| e.to_string())).collect();
     assert_eq!(got.iter().filter(|r| r.is_ok()).count(), 2, "{errs:?}");
     assert_eq!(errs.len(), 4, "{errs:?}");
@@ -198,16 +203,16 @@ fn bad_records_are_per_episode_errors_and_the_batch_goes_on() {
 #[test]
 fn folder_problems_fail_up_front() {
     let dir = tempfile::tempdir().unwrap();
-    let e = read_candidates(dir.path(), &DroidOptions::default()).err().unwrap().to_string();
+    let e = read_candidates(dir.path(), &contact_opts()).err().unwrap().to_string();
     assert!(e.contains("features.json"), "{e}");
     std::fs::write(dir.path().join("features.json"), "{}").unwrap();
     std::fs::write(dir.path().join("dataset_info.json"), "{\"name\": \"droid\"}").unwrap();
-    let e = read_candidates(dir.path(), &DroidOptions::default()).err().unwrap().to_string();
+    let e = read_candidates(dir.path(), &contact_opts()).err().unwrap().to_string();
     assert!(e.contains("no `*.tfrecord-NNNNN-of-NNNNN` shards"), "{e}");
     let mut odd = episode(320, 180, "x", None);
     odd.steps[3].wrist_image = Some(image::RgbImage::new(64, 64));
     let e = episode_to_example(&odd, 90).unwrap_err();
     assert!(e.contains("step 3: image is (64, 64)"), "{e}");
     std::fs::write(dir.path().join("dataset_info.json"), "not json").unwrap();
-    assert!(read_candidates(dir.path(), &DroidOptions::default()).err().unwrap().to_string().contains("not JSON"));
+    assert!(read_candidates(dir.path(), &contact_opts()).err().unwrap().to_string().contains("not JSON"));
 }

@@ -17,6 +17,11 @@ use raap_formats::lerobot::{LerobotDataset, keys, read_candidates};
 use raap_formats::video::{VideoCodec, probe};
 use raap_formats::{Candidate, EpisodeError};
 
+/// The readers' contact-frame option: these tests check that the frame returned is the contact step's.
+fn contact_opts() -> DroidOptions {
+    DroidOptions { crop_frame: raap_formats::droid::CropFrame::Contact, ..DroidOptions::default() }
+}
+
 fn python() -> PathBuf {
     pyarrow_python().unwrap_or_else(|e| panic!("{e}"))
 }
@@ -60,9 +65,8 @@ fn lerobot_and_rlds_give_the_same_candidates_av1_and_h264() {
     let dir = tempfile::tempdir().unwrap();
     let eps = episodes(5);
     write_rlds(&dir.path().join("rlds"), &eps, 2).unwrap();
-    let rlds = ok(raap_formats::droid::rlds::read_candidates(&dir.path().join("rlds"), &DroidOptions::default())
-        .unwrap()
-        .collect());
+    let rlds =
+        ok(raap_formats::droid::rlds::read_candidates(&dir.path().join("rlds"), &contact_opts()).unwrap().collect());
     for (codec, name) in [(VideoCodec::Av1, "av1"), (VideoCodec::H264, "h264")] {
         let root = dir.path().join(name);
         let layout =
@@ -81,7 +85,7 @@ fn lerobot_and_rlds_give_the_same_candidates_av1_and_h264() {
                 raap_formats::video::read_rgb_frames(&file).unwrap()
             })
             .collect();
-        let lr = ok(read_candidates(&root, &DroidOptions::default()).unwrap().collect());
+        let lr = ok(read_candidates(&root, &contact_opts()).unwrap().collect());
         assert_eq!(lr.len(), 5);
         for (i, (a, b)) in lr.iter().zip(&rlds).enumerate() {
             assert_eq!(a.source, raap_schemas::Source::DroidLerobot);
@@ -130,8 +134,8 @@ fn lists_episodes_and_reads_a_chosen_subset() {
     let ds = LerobotDataset::open(dir.path()).unwrap();
     assert_eq!(ds.episode_indices(), [0, 1, 2, 3]);
     assert_eq!(ds.tasks.len(), 4);
-    let all: Vec<_> = ds.clone().into_candidates(None, &DroidOptions::default()).collect();
-    let got: Vec<_> = ds.into_candidates(Some(vec![3, 1, 9]), &DroidOptions::default()).collect();
+    let all: Vec<_> = ds.clone().into_candidates(None, &contact_opts()).collect();
+    let got: Vec<_> = ds.into_candidates(Some(vec![3, 1, 9]), &contact_opts()).collect();
     assert_eq!(got.len(), 3);
     let (a, b) = (got[0].as_ref().unwrap(), got[1].as_ref().unwrap());
     assert_eq!((a.episode_id.as_str(), b.episode_id.as_str()), ("episode_000003", "episode_000001"));
@@ -156,7 +160,7 @@ fn bad_inputs_are_per_episode_errors_naming_file_and_field() {
     // Episodes 2 and 3 lose their video chunk; 4 and 5 their data chunk.
     std::fs::remove_file(dir.path().join(format!("videos/{ext1}/chunk-000/file-001.mp4"))).unwrap();
     std::fs::remove_file(dir.path().join("data/chunk-000/file-002.parquet")).unwrap();
-    let got: Vec<_> = read_candidates(dir.path(), &DroidOptions::default()).unwrap().collect();
+    let got: Vec<_> = read_candidates(dir.path(), &contact_opts()).unwrap().collect();
     assert_eq!(got.len(), 6);
     assert_eq!(got[0].as_ref().unwrap().episode_id, "episode_000000", "the good episode still reads");
     let err = |i: usize| got[i].as_ref().unwrap_err().clone();
@@ -180,7 +184,7 @@ fn bad_inputs_are_per_episode_errors_naming_file_and_field() {
     let mut info: serde_json::Value = serde_json::from_slice(&std::fs::read(&info_path).unwrap()).unwrap();
     info["features"].as_object_mut().unwrap().remove(keys::frames::EXTRINSICS_EXTERIOR_2_LEFT);
     std::fs::write(&info_path, serde_json::to_vec(&info).unwrap()).unwrap();
-    let two = DroidOptions { camera: ExteriorCamera::Two, ..Default::default() };
+    let two = DroidOptions { camera: ExteriorCamera::Two, ..contact_opts() };
     let got: Vec<_> = read_candidates(dir.path(), &two).unwrap().collect();
     for r in &got {
         let e = r.as_ref().unwrap_err();
@@ -188,9 +192,9 @@ fn bad_inputs_are_per_episode_errors_naming_file_and_field() {
         assert_eq!(e.field, keys::frames::EXTRINSICS_EXTERIOR_2_LEFT);
         assert!(e.reason.contains("missing from meta/info.json"), "{e}");
     }
-    assert!(read_candidates(dir.path(), &DroidOptions::default()).unwrap().next().unwrap().is_ok());
+    assert!(read_candidates(dir.path(), &contact_opts()).unwrap().next().unwrap().is_ok());
 
     // Not a dataset at all: a whole-input error naming info.json.
-    let e = read_candidates(&dir.path().join("nope"), &DroidOptions::default()).err().unwrap().to_string();
+    let e = read_candidates(&dir.path().join("nope"), &contact_opts()).err().unwrap().to_string();
     assert!(e.contains("info.json"), "{e}");
 }

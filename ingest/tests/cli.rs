@@ -293,7 +293,9 @@ fn droid_raw_end_to_end() {
     for t in &truth {
         let folder = t.episode.relative_folder();
         let e = entries.iter().find(|e| e.episode_id.contains(&folder)).unwrap_or_else(|| panic!("{folder}"));
-        assert_eq!(e.frame_index as usize, t.contact_step);
+        // The crop comes from the episode's first frame (`--crop-frame first`, the default); the contact and
+        // path are the contact step's.
+        assert_eq!(e.frame_index, 0);
         let [x, y] = e.contact_frame_px.map(f64::from);
         assert!((x - t.contact_px[0]).hypot(y - t.contact_px[1]) < 2.0, "{x}, {y} vs {:?}", t.contact_px);
         assert!(angle_err(e.direction, t.direction) < 2.0, "{:?} vs {:?}", e.direction, t.direction);
@@ -339,7 +341,9 @@ fn droid_rlds_end_to_end() {
         let t = droid_episode(i, 15);
         let folder = t.episode.relative_folder();
         let e = entries.iter().find(|e| e.episode_id.contains(&folder)).unwrap_or_else(|| panic!("{folder}"));
-        assert_eq!(e.frame_index as usize, t.contact_step);
+        // The crop comes from the episode's first frame (`--crop-frame first`, the default); the contact and
+        // path are the contact step's.
+        assert_eq!(e.frame_index, 0);
         let [x, y] = e.contact_frame_px.map(f64::from);
         assert!((x - t.contact_px[0]).hypot(y - t.contact_px[1]) < 2.0, "{x}, {y} vs {:?}", t.contact_px);
         assert!(angle_err(e.direction, t.direction) < 2.0, "{:?} vs {:?}", e.direction, t.direction);
@@ -394,7 +398,9 @@ fn lerobot_end_to_end_and_incremental_by_episode() {
     for (i, t) in truth.iter().take(3).enumerate() {
         let e = entries.iter().find(|e| e.episode_id == format!("episode_{i:06}")).unwrap();
         assert_eq!(e.source, raap_schemas::Source::DroidLerobot);
-        assert_eq!(e.frame_index as usize, t.contact_step);
+        // The crop comes from the episode's first frame (`--crop-frame first`, the default); the contact and
+        // path are the contact step's.
+        assert_eq!(e.frame_index, 0);
         let [x, y] = e.contact_frame_px.map(f64::from);
         assert!((x - t.contact_px[0]).hypot(y - t.contact_px[1]) < 2.0, "{x}, {y} vs {:?}", t.contact_px);
         assert!(angle_err(e.direction, t.direction) < 2.0, "{:?} vs {:?}", e.direction, t.direction);

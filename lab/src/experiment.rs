@@ -74,6 +74,21 @@ pub fn split(data: &TaskData, seed: u64) -> (Vec<usize>, Vec<usize>) {
     (own.into_iter().chain(merged).collect(), test)
 }
 
+/// The cross-category split: the merged tasks' entries train, every entry of the task itself tests (the
+/// task's category is never seen in training nor retrieved from).
+pub fn cross_split(data: &TaskData) -> (Vec<usize>, Vec<usize>) {
+    let merged = (0..data.entries.len()).filter(|i| !data.own.contains(i)).collect();
+    (merged, data.own.clone())
+}
+
+/// The tasks a cross-category test of `task` trains on: every other task of `all` with the same verb (the
+/// first word of the task key: "open", "pick"), the family the task filter merges them in.
+pub fn cross_family(task: &str, all: &[String]) -> Vec<String> {
+    let key = task_key(task);
+    let verb = |t: &str| t.split_whitespace().next().unwrap_or("").to_string();
+    all.iter().filter(|t| task_key(t) != key && verb(&task_key(t)) == verb(&key)).cloned().collect()
+}
+
 /// Angular errors (degrees) on `test`: each query's top-K training references by retrieval similarity.
 pub fn evaluate(
     model: &AlignmentModel,
@@ -120,4 +135,18 @@ pub fn dense_features(entries: &[MemoryEntry], encoder: &dyn ImageEncoder, mirro
 
 pub fn mean(v: &[f32]) -> f32 {
     if v.is_empty() { f32::NAN } else { v.iter().sum::<f32>() / v.len() as f32 }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cross_family_shares_the_verb_and_never_holds_the_task() {
+        let all: Vec<String> =
+            ["open drawer", "open cabinet", "open microwave", "pick up mug", "pick up kettle"].map(String::from).into();
+        assert_eq!(cross_family("open cabinet", &all), ["open drawer", "open microwave"]);
+        assert_eq!(cross_family("pick up kettle", &all), ["pick up mug"]);
+        assert!(cross_family("push button", &all).is_empty());
+    }
 }

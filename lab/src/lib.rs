@@ -3,6 +3,7 @@
 //! [`tables`]), the K-sweep plot ([`plot`]), the synthetic fixture memory ([`fixture`]) and the
 //! contact-transfer check under known warps ([`warp_check`]). A robot never links this crate.
 
+pub mod bootstrap;
 pub mod checkpoint;
 pub mod experiment;
 pub mod fixture;

@@ -18,6 +18,7 @@ use raap_predictor::{
 use raap_schemas::{MemoryDir, MemoryEntry};
 use serde::Serialize;
 
+use crate::contact::{Candidate, ContactMode, vote};
 use crate::request::{Query, Region};
 
 /// Everything that can stop a query, each naming what is wrong.
@@ -51,13 +52,21 @@ pub enum QuerySegmenter {
 }
 
 /// How the direction is predicted.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
 pub enum DirectionMethod {
     /// The retrieval-augmented alignment model over the K references.
+    #[default]
     Raap,
     /// RAM-style baseline: the top-1 reference's trajectory points transferred by dense correspondence,
     /// then the oriented line through them (the reference's own direction if they collapse).
     Ram,
+}
+
+/// The per-query choices beside the query itself.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct QueryOptions {
+    pub method: DirectionMethod,
+    pub contact: ContactMode,
 }
 
 /// RAM-style direction of the query from the top-1 reference `top`, in frame pixels (as memory directions
@@ -141,6 +150,8 @@ pub struct EngineOptions {
 pub struct ReferenceOut {
     pub entry_id: String,
     pub task: String,
+    /// The entry's object category, when its dataset names one (HOI4D does, DROID does not).
+    pub object_category: Option<String>,
     pub similarity: f32,
     /// The gating MLP's w_k and the final weight ŵ_k.
     pub gate: f32,
@@ -158,8 +169,11 @@ pub struct Answer {
     /// Post-contact direction, unit vector in image axes, and its angle (deg, atan2(y, x), y down).
     pub direction: [f32; 2],
     pub angle_deg: f32,
-    /// Cosine of the transferred contact's feature match.
+    /// Cosine of the transferred contact's feature match (the winning reference's, when voted).
     pub contact_score: f32,
+    /// How the contact was chosen, and which references (indices into `references`) it came from.
+    pub contact_mode: ContactMode,
+    pub contact_supporters: Vec<usize>,
     pub crop_box: [u32; 4],
     pub matched_tasks: Vec<TaskMatch>,
     /// The checkpoint folder whose model predicted the direction (the registry's pick for the matched task).
@@ -311,7 +325,36 @@ impl Engine {
         &self.checkpoints[i]
     }
 
-    fn crop(&self, q: &Query) -> Result<ObjectCrop, QueryError> {
+    /// Every memory entry, in row order.
+    pub fn entries(&self) -> &[MemoryEntry] {
+        &self.entries
+    }
+
+    /// The image backbone the memory was embedded with.
+    pub fn image_encoder(&self) -> &dyn ImageEncoder {
+        &self.image
+    }
+
+    /// The task filter's matches for a task text (the tasks whose entries a query may retrieve), best first.
+    pub fn task_matches(&self, task: &str) -> Result<Vec<TaskMatch>, QueryError> {
+        Ok(self.task_filter(task)?.matches)
+    }
+
+    fn task_filter(&self, task: &str) -> Result<raap_index::TaskFilter, QueryError> {
+        let cached = self.task_embeddings.lock().expect("cache lock").get(task).cloned();
+        let task_emb = match cached {
+            Some(e) => e,
+            None => {
+                let e = self.text.encode(&[task])?.remove(0);
+                self.task_embeddings.lock().expect("cache lock").insert(task.to_string(), e.clone());
+                e
+            }
+        };
+        Ok(self.index.allowed_tasks(task, &task_emb, &self.filter)?)
+    }
+
+    /// The query's object crop and mask, as the engine finds them (given mask or box, or the segmenter).
+    pub fn object_crop(&self, q: &Query) -> Result<ObjectCrop, QueryError> {
         let (w, h) = q.image.dimensions();
         let centre = [w as f32 / 2.0, h as f32 / 2.0];
         let fg: GrayImage = match &q.region {
@@ -336,25 +379,22 @@ impl Engine {
 
     /// Answers one query with the chosen direction method (the contact is the same for both).
     pub fn query_with(&self, q: &Query, method: DirectionMethod) -> Result<(Answer, ObjectCrop), QueryError> {
+        self.query_opts(q, &QueryOptions { method, ..Default::default() })
+    }
+
+    /// Answers one query with the chosen direction method and contact rule.
+    pub fn query_opts(&self, q: &Query, opts: &QueryOptions) -> Result<(Answer, ObjectCrop), QueryError> {
+        let method = opts.method;
         let mut timings = BTreeMap::new();
         if q.k > self.max_k() {
             return Err(QueryError::TooManyRefs { k: q.k, max: self.max_k() });
         }
         let t = Instant::now();
-        let crop = self.crop(q)?;
+        let crop = self.object_crop(q)?;
         timings.insert("segment_crop", ms_since(t));
 
         let t = Instant::now();
-        let cached = self.task_embeddings.lock().expect("cache lock").get(&q.task).cloned();
-        let task_emb = match cached {
-            Some(e) => e,
-            None => {
-                let e = self.text.encode(&[q.task.as_str()])?.remove(0);
-                self.task_embeddings.lock().expect("cache lock").insert(q.task.clone(), e.clone());
-                e
-            }
-        };
-        let filter = self.index.allowed_tasks(&q.task, &task_emb, &self.filter)?;
+        let filter = self.task_filter(&q.task)?;
         timings.insert("task_filter", ms_since(t));
 
         let t = Instant::now();
@@ -365,16 +405,33 @@ impl Engine {
         let hits = self.index.search(&qf.global, &filter, q.k.max(1))?;
         timings.insert("retrieve", ms_since(t));
 
-        // Contact from the top-1 reference by dense correspondence.
+        // Contact by dense correspondence: from the top-1 reference, or voted over the top K.
         let t = Instant::now();
         let top = self.entry(hits[0].row);
-        let top_crop = decode_crop(top)?;
-        // With its mirror image, so a mirrored instance (a door hinged on the other side) still corresponds.
-        let t_dense = DenseFeatures::encode(&self.image, &[&top_crop], true)?.remove(0);
+        let n_contact = match opts.contact {
+            ContactMode::Top1 => 1,
+            ContactMode::Vote => q.k.clamp(1, hits.len()),
+        };
+        let contact_refs: Vec<&MemoryEntry> = hits.iter().take(n_contact).map(|h| self.entry(h.row)).collect();
+        let ref_crops = contact_refs.iter().map(|e| decode_crop(e)).collect::<Result<Vec<_>, _>>()?;
+        // With their mirror images, so a mirrored instance (a door hinged on the other side) still corresponds;
+        // one batch for every reference crop.
+        let ref_dense = DenseFeatures::encode(&self.image, &ref_crops.iter().collect::<Vec<_>>(), true)?;
         let q_dense = DenseFeatures::new(&qf)?;
         let transfer_opts = TransferOptions { query_mask: Some(&crop.mask), ..Default::default() };
-        let transfer = transfer_contact(&q_dense, &t_dense, top.contact_crop_px, &transfer_opts)?;
-        let contact_px = crop_px_to_frame(&crop.crop_box, [crop.crop.width(), crop.crop.height()], transfer.query_px);
+        let transfers = contact_refs
+            .iter()
+            .zip(&ref_dense)
+            .map(|(e, d)| transfer_contact(&q_dense, d, e.contact_crop_px, &transfer_opts))
+            .collect::<Result<Vec<_>, _>>()?;
+        let candidates: Vec<Candidate> =
+            transfers.iter().map(|t| Candidate { px: t.query_px, cosine: t.cosine }).collect();
+        // Agreeing means landing within one patch of each other in the query crop.
+        let radius_px = q_dense.source_px_per_patch();
+        let chosen = vote(&candidates, radius_px).expect("at least one reference");
+        let contact_score = transfers[chosen.supporters[0]].cosine;
+        let contact_px = crop_px_to_frame(&crop.crop_box, [crop.crop.width(), crop.crop.height()], chosen.px);
+        let t_dense = &ref_dense[0];
         timings.insert("contact_transfer", ms_since(t));
 
         // Direction from the alignment model over the K references.
@@ -391,7 +448,7 @@ impl Engine {
         let ck = self.checkpoint_for(&top.task, &filter.matches);
         let mut pred = ck.model.predict(&pool_tokens(&qf, ck.config.token_pool).0, &inputs)?;
         if method == DirectionMethod::Ram {
-            pred.direction = ram_direction(top, &q_dense, &t_dense, &transfer_opts, &crop)?;
+            pred.direction = ram_direction(top, &q_dense, t_dense, &transfer_opts, &crop)?;
         }
         timings.insert("predict_direction", ms_since(t));
 
@@ -404,6 +461,7 @@ impl Engine {
                 ReferenceOut {
                     entry_id: h.entry_id.clone(),
                     task: e.task.clone(),
+                    object_category: e.object_category.clone(),
                     similarity: h.similarity,
                     gate: pred.gates.get(i).copied().unwrap_or(f32::NAN),
                     weight: pred.weights.get(i).copied().unwrap_or(f32::NAN),
@@ -433,7 +491,9 @@ impl Engine {
             contact_px,
             direction: d,
             angle_deg: d[1].atan2(d[0]).to_degrees(),
-            contact_score: transfer.cosine,
+            contact_score,
+            contact_mode: opts.contact,
+            contact_supporters: chosen.supporters.clone(),
             crop_box: [b.x0, b.y0, b.x1, b.y1],
             matched_tasks: filter.matches.clone(),
             checkpoint: ck.path.display().to_string(),

@@ -8,13 +8,18 @@
 //! [`Engine`] keeps the memory, index, models and checkpoint loaded; `raap-query serve` holds one behind a
 //! Unix socket so repeated queries skip the start-up ([`serve`]).
 
+pub mod contact;
 mod engine;
+pub mod eval;
 pub mod lift3d;
 pub mod request;
 pub mod serve;
 pub mod viz;
 
-pub use engine::{Answer, DirectionMethod, Engine, EngineOptions, QueryError, QuerySegmenter, ReferenceOut};
+pub use contact::ContactMode;
+pub use engine::{
+    Answer, DirectionMethod, Engine, EngineOptions, QueryError, QueryOptions, QuerySegmenter, ReferenceOut,
+};
 pub use request::{Query, QueryFiles, Region, RequestError};
 
 /// Renders the overlay PNG of an answer (query with contact + arrow, reference crops with theirs).

@@ -264,3 +264,48 @@ fn the_memorys_registry_picks_each_tasks_checkpoint() {
     assert_ne!(out.status.code(), Some(0));
     assert!(stderr(&out).contains("open_drawer"), "{}", stderr(&out));
 }
+
+/// `raap-query eval` on ground-truth scenes: the memory's own photo scores its entry's contact to within a few
+/// pixels, the same photo with the truth moved 50 px scores about 50, every variant answers every scene, and
+/// the references of the scene's task count for precision.
+#[test]
+fn eval_scores_the_engine_against_ground_truth_scenes() {
+    let f = fixture();
+    let scenes = f.root.join("scenes/gt");
+    let img = common::photo("coffee.png");
+    let (w, h) = img.dimensions();
+    let contact = [w as f64 * 0.4, h as f64 * 0.6]; // where the fixture puts every entry's contact
+    for (name, dx) in [("mug_exact", 0.0), ("mug_off", 50.0)] {
+        let d = scenes.join(name);
+        std::fs::create_dir_all(&d).unwrap();
+        img.save(d.join("rgb_0000.png")).unwrap();
+        image::GrayImage::from_pixel(w, h, image::Luma([1])).save(d.join("labels_0000.png")).unwrap();
+        let gt = serde_json::json!({
+            "instruction": "pick up the mug", "category": "mug",
+            "contact_px": [contact[0] + dx, contact[1]], "direction_px": [1.0, 0.0],
+        });
+        std::fs::write(d.join("gt.json"), gt.to_string()).unwrap();
+    }
+    let out_dir = f.root.join("eval");
+    let scenes_root = f.root.join("scenes");
+    let args = ["eval", "--memory", &f.memory, "--scenes", scenes_root.to_str().unwrap(), "-k", "2"];
+    let out = raap_query(&[&args[..], &["--region", "gt-mask", "--out", out_dir.to_str().unwrap(), "--json"]].concat());
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let recs = r["records"].as_array().unwrap();
+    assert_eq!(recs.len(), 4, "2 scenes × the default top1,vote: {recs:?}");
+    for rec in recs {
+        let e = rec["contact_error_px"].as_f64().unwrap();
+        match rec["scene"].as_str().unwrap() {
+            "mug_exact" => assert!(e < 4.0, "{rec}"),
+            _ => assert!((46.0..54.0).contains(&e), "{rec}"),
+        }
+        assert_eq!(rec["precision_at_k"].as_f64(), Some(1.0), "{rec}");
+    }
+    let md = std::fs::read_to_string(out_dir.join("eval.md")).unwrap();
+    assert!(md.contains("| top1 | pick up mug | 2 |") && md.contains("| vote | all | 2 |"), "{md}");
+    // A folder without scenes is a clear failure.
+    let out = raap_query(&["eval", "--memory", &f.memory, "--scenes", out_dir.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("no ground-truth scene"), "{}", stderr(&out));
+}

@@ -15,10 +15,15 @@ pub enum Task {
     PickupBottle,
     PickupKettle,
     PickupPlate,
+    OpenFridge,
+    PickupCan,
+    PickupCarton,
+    PickupPan,
 }
 
 impl Task {
-    pub const ALL: [Task; 8] = [
+    /// Every task, the first eight in the order they were added (DROID folder dates follow this order).
+    pub const ALL: [Task; 12] = [
         Task::OpenDrawer,
         Task::OpenCabinet,
         Task::OpenMicrowave,
@@ -27,6 +32,10 @@ impl Task {
         Task::PickupBottle,
         Task::PickupKettle,
         Task::PickupPlate,
+        Task::OpenFridge,
+        Task::PickupCan,
+        Task::PickupCarton,
+        Task::PickupPan,
     ];
 
     /// Identifier used on the command line and in file names.
@@ -40,6 +49,10 @@ impl Task {
             Task::PickupBottle => "pickup_bottle",
             Task::PickupKettle => "pickup_kettle",
             Task::PickupPlate => "pickup_plate",
+            Task::OpenFridge => "open_fridge",
+            Task::PickupCan => "pickup_can",
+            Task::PickupCarton => "pickup_carton",
+            Task::PickupPan => "pickup_pan",
         }
     }
 
@@ -59,6 +72,10 @@ impl Task {
             Task::PickupBottle => "pick up the bottle",
             Task::PickupKettle => "pick up the kettle",
             Task::PickupPlate => "pick up the plate",
+            Task::OpenFridge => "open the fridge",
+            Task::PickupCan => "pick up the can",
+            Task::PickupCarton => "pick up the box",
+            Task::PickupPan => "pick up the pan",
         }
     }
 
@@ -72,6 +89,10 @@ impl Task {
             Task::PickupBottle => ObjectKind::Bottle,
             Task::PickupKettle => ObjectKind::Kettle,
             Task::PickupPlate => ObjectKind::Plate,
+            Task::OpenFridge => ObjectKind::Fridge,
+            Task::PickupCan => ObjectKind::Can,
+            Task::PickupCarton => ObjectKind::Carton,
+            Task::PickupPan => ObjectKind::Pan,
         }
     }
 
@@ -118,7 +139,7 @@ mod tests {
             assert_eq!(t.id().parse::<Task>().unwrap(), t);
         }
         assert_eq!(Task::parse_list("open_drawer, pickup_mug").unwrap(), vec![Task::OpenDrawer, Task::PickupMug]);
-        assert_eq!(Task::parse_list("all").unwrap().len(), 8);
+        assert_eq!(Task::parse_list("all").unwrap().len(), 12);
         let err = "fly".parse::<Task>().unwrap_err().to_string();
         assert!(err.contains("open_drawer"), "{err}");
         assert_eq!(Task::OpenMicrowave.label(), "open microwave");

@@ -20,6 +20,9 @@ fn gt_direction_matches_recorded_gripper_path() {
     let mut renderer = None;
     for (task, seed) in
         [(Task::OpenDrawer, 11), (Task::OpenMicrowave, 12), (Task::OpenCabinet, 13), (Task::PickupKettle, 14)]
+            .into_iter()
+            // The categories issue 23 added.
+            .chain([(Task::OpenFridge, 15), (Task::PickupCan, 16), (Task::PickupCarton, 17), (Task::PickupPan, 18)])
     {
         let ep = run_episode(task, seed, &robot, &mut renderer).unwrap_or_else(|e| panic!("{task} {seed}: {e}"));
         let gt = GroundTruth::from_episode(&ep);
@@ -35,7 +38,9 @@ fn gt_direction_matches_recorded_gripper_path() {
         // The held part really moved (drawer out, door open, object lifted).
         let last = ep.states.last().unwrap();
         assert!(last.object_q > 0.05, "{task}: object moved only {}", last.object_q);
-        assert!(last.gripper_position > 0.5, "{task}: gripper not closed ({})", last.gripper_position);
+        // Closed onto the part: a 2F-85 holding a wide can or box (4–8 cm of its 8.5 cm stroke) stops early.
+        let min_closed = if ep.spec.object.grasp.width_m > 0.04 { 0.15 } else { 0.5 };
+        assert!(last.gripper_position > min_closed, "{task}: gripper not closed ({})", last.gripper_position);
         assert_eq!(gt.n_frames, ep.frames.len());
         assert!((gt.fps - 15.0).abs() < 1e-12);
     }

@@ -28,6 +28,30 @@ pub enum ExteriorCamera {
     Two,
 }
 
+/// Which frame of an episode the memory's crop (and its contact and path pixels) comes from. The exterior
+/// camera is static, so the contact and the post-contact path project to the same pixels in either.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CropFrame {
+    /// The contact frame: the gripper is on the part and hides the contact (the choice until issue 23).
+    Contact,
+    /// The episode's first frame: the object at rest before the robot reaches it, as a query sees one (the
+    /// default since issue 23: same-category precision@3 0.43 → 0.75 and the median contact error 30 → 20 px
+    /// on the simulation benchmark, docs/BENCHMARKS.md "Contacts and retrieval").
+    #[default]
+    First,
+}
+
+impl CropFrame {
+    /// The step the crop comes from, given the contact step.
+    pub fn step(self, contact_step: usize) -> usize {
+        match self {
+            CropFrame::Contact => contact_step,
+            CropFrame::First => 0,
+        }
+    }
+}
+
 #[derive(Debug, Clone)]
 pub struct DroidOptions {
     pub camera: ExteriorCamera,
@@ -39,6 +63,8 @@ pub struct DroidOptions {
     pub contact_fraction: f64,
     /// End the post-contact path when the gripper opens again (else run to the episode's end).
     pub stop_when_gripper_opens: bool,
+    /// The frame the crop comes from.
+    pub crop_frame: CropFrame,
 }
 
 impl Default for DroidOptions {
@@ -49,6 +75,7 @@ impl Default for DroidOptions {
             intrinsics: None,
             contact_fraction: extract::DEFAULT_CONTACT_FRACTION,
             stop_when_gripper_opens: true,
+            crop_frame: CropFrame::default(),
         }
     }
 }
@@ -92,7 +119,9 @@ pub(crate) struct Found<'a> {
     pub episode_id: String,
     pub episode_path: &'a str,
     pub task: String,
+    /// The crop's frame and its step.
     pub frame: image::RgbImage,
+    pub crop_step: usize,
     pub intrinsics: Intrinsics,
     pub world_from_camera: &'a nalgebra::Isometry3<f64>,
     pub extracted: extract::Extracted,
@@ -106,7 +135,7 @@ impl Found<'_> {
             episode_path: self.episode_path.to_string(),
             task: self.task,
             object_category: None,
-            frame_index: self.extracted.contact_step as u32,
+            frame_index: self.crop_step as u32,
             frame: self.frame,
             depth_mm: None,
             intrinsics: Some(self.intrinsics),

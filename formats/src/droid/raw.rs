@@ -178,7 +178,8 @@ pub fn read_episode_candidate(dir: &Path, episode_id: &str, opts: &DroidOptions)
     }
     let world_from_camera = isometry_from_pose6(&pose, opts.rotation);
     let mp4_field = h5::mp4_path(&ep.serial);
-    let frame = crate::video::read_rgb_frame(&ep.mp4_path, range.start).map_err(|e| fail(&mp4_field, e.to_string()))?;
+    let crop_step = opts.crop_frame.step(range.start);
+    let frame = crate::video::read_rgb_frame(&ep.mp4_path, crop_step).map_err(|e| fail(&mp4_field, e.to_string()))?;
     let (w, h) = frame.dimensions();
     let intrinsics = match intrinsics_source(&ep, opts)? {
         Some(k) if (k.width, k.height) == (w, h) => k,
@@ -193,6 +194,7 @@ pub fn read_episode_candidate(dir: &Path, episode_id: &str, opts: &DroidOptions)
         episode_path: &at,
         task: ep.task,
         frame,
+        crop_step,
         intrinsics,
         world_from_camera: &world_from_camera,
         extracted: found,

@@ -139,20 +139,25 @@ pub fn candidate_from_episode(
         return Err(fail(ext_key, format!("not finite: {extrinsics:?}")));
     }
     let world_from_camera = isometry_from_pose6(extrinsics, opts.rotation);
-    // Only the contact frame is decoded; its size (all steps share it) sets the intrinsics' scale.
+    // Step 0 and the crop's frame are decoded; step 0's size (all steps share it) sets the intrinsics' scale.
     let image_field = image_key(opts.camera);
     let first = decode_jpeg(&ep.images_jpeg[0]).map_err(|e| fail(image_field, format!("step 0: {e}")))?;
     let intrinsics = intrinsics_for(opts, first.width(), first.height());
     let found = extract_with(opts, &ep.gripper_position, &ep.cartesian_position, &world_from_camera, &intrinsics)
         .map_err(|e| fail(extract_error_field(&e, k::GRIPPER_POSITION, k::CARTESIAN_POSITION), e.reason))?;
-    let frame = match found.contact_step {
+    let crop_step = opts.crop_frame.step(found.contact_step);
+    let frame = match crop_step {
         0 => first,
         step => decode_jpeg(&ep.images_jpeg[step]).map_err(|e| fail(image_field, format!("step {step}: {e}")))?,
     };
     if frame.dimensions() != (intrinsics.width, intrinsics.height) {
         return Err(fail(
             image_field,
-            format!("contact frame is {:?}, step 0 is {:?}", frame.dimensions(), (intrinsics.width, intrinsics.height)),
+            format!(
+                "crop frame {crop_step} is {:?}, step 0 is {:?}",
+                frame.dimensions(),
+                (intrinsics.width, intrinsics.height)
+            ),
         ));
     }
     Ok(super::Found {
@@ -161,6 +166,7 @@ pub fn candidate_from_episode(
         episode_path,
         task: task.to_string(),
         frame,
+        crop_step,
         intrinsics,
         world_from_camera: &world_from_camera,
         extracted: found,

@@ -186,7 +186,8 @@ impl LerobotCandidates {
         }
         let world_from_camera = isometry_from_pose6(&pose, opts.rotation);
         let t = Instant::now();
-        let frame = self.video_frame(&row, video_key, frames.timestamp[range.start]);
+        let crop_step = opts.crop_frame.step(range.start);
+        let frame = self.video_frame(&row, video_key, frames.timestamp[crop_step]);
         self.timings.video += t.elapsed();
         let frame = frame?;
         let intrinsics = intrinsics_for(opts, frame.width(), frame.height());
@@ -204,6 +205,7 @@ impl LerobotCandidates {
             episode_path: &at,
             task: task.trim().to_string(),
             frame,
+            crop_step,
             intrinsics,
             world_from_camera: &world_from_camera,
             extracted: found,

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use raap_cli::{OutputArgs, UsageError, emit, run_main};
-use raap_formats::droid::{DroidOptions, ExteriorCamera, RotationConvention, load_intrinsics_json};
+use raap_formats::droid::{CropFrame, DroidOptions, ExteriorCamera, RotationConvention, load_intrinsics_json};
 use raap_formats::{Candidate, EpisodeError};
 use raap_ingest::{IngestOptions, SegmenterChoice, Summary, ingest, load_models};
 
@@ -207,6 +207,16 @@ struct DroidArgs {
     /// Contact = first step whose gripper passes open + FRACTION * (closed - open).
     #[arg(long, default_value_t = raap_formats::droid::extract::DEFAULT_CONTACT_FRACTION)]
     contact_fraction: f64,
+    /// The frame the crop comes from: the episode's first frame (the object at rest, as a query sees it) or
+    /// the contact frame (the gripper on the part, hiding the contact).
+    #[arg(long, value_enum, default_value = "first")]
+    crop_frame: CropFrameArg,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum CropFrameArg {
+    Contact,
+    First,
 }
 
 impl DroidArgs {
@@ -226,6 +236,10 @@ impl DroidArgs {
             },
             intrinsics,
             contact_fraction: self.contact_fraction,
+            crop_frame: match self.crop_frame {
+                CropFrameArg::Contact => CropFrame::Contact,
+                CropFrameArg::First => CropFrame::First,
+            },
             ..DroidOptions::default()
         })
     }

@@ -7,7 +7,9 @@ use std::time::Instant;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
-use raap_lab::experiment::{TaskData, dense_features, evaluate, load_task, mean, ram_baseline, split};
+use raap_lab::experiment::{
+    TaskData, cross_family, cross_split, dense_features, evaluate, load_task, mean, ram_baseline, split,
+};
 use raap_lab::run::{Protocol, train_model};
 use raap_lab::tables::{self, ABLATIONS, Errors, RAM};
 use raap_lab::train::{FitOptions, candidates};
@@ -59,6 +61,10 @@ enum Cmd {
         /// Contact transfer (RAM baseline) without the mirrored-reference search.
         #[arg(long)]
         no_mirror: bool,
+        /// How train and test are split: unseen object instances of each task (seeded 70/30), or unseen
+        /// categories (each task tested on all its entries by models trained on its verb family alone).
+        #[arg(long, value_enum, default_value = "unseen-object")]
+        protocol: SplitKind,
     },
     /// Contact transfer on photos under known warps (crop, scale, flip), with and without the mirror search.
     Warps {
@@ -99,6 +105,14 @@ enum Cmd {
     },
 }
 
+/// The protocol's two kinds of split.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+enum SplitKind {
+    UnseenObject,
+    CrossCategory,
+}
+
 fn config(data: &TaskData, k: usize, layers: usize, d_model: usize, weights: WeightMode) -> ModelConfig {
     let (token_dim, n_tokens) = (data.token_dim, data.n_tokens);
     ModelConfig { token_dim, n_tokens, n_layers: layers, d_model, k, weights, ..ModelConfig::cpu_default() }
@@ -120,7 +134,18 @@ fn main() -> ExitCode {
                     format!("wrote {rows} entries to {}", out.display())
                 })
             }
-            Cmd::Tables { memory, task, out_dir, splits, layers, epochs, d_model, pool, no_mirror } => {
+            Cmd::Tables {
+                memory,
+                task,
+                out_dir,
+                splits,
+                layers,
+                epochs,
+                d_model,
+                pool,
+                no_mirror,
+                protocol: split_kind,
+            } => {
                 let memory = MemoryDir::open(&memory).context("open memory")?;
                 let tasks: Vec<String> = if task.is_empty() {
                     let mut keys: Vec<String> = memory.entries()?.into_iter().map(|e| e.task_key).collect();
@@ -130,14 +155,33 @@ fn main() -> ExitCode {
                 } else {
                     task.iter().map(|t| raap_schemas::task_key(t)).collect()
                 };
+                let all_tasks: Vec<String> = {
+                    let mut keys: Vec<String> = memory.entries()?.into_iter().map(|e| e.task_key).collect();
+                    keys.sort();
+                    keys.dedup();
+                    keys
+                };
                 let mut errors = Errors::default();
                 let runs = tasks.len() * splits * 8;
                 let pb = raap_cli::bar(runs as u64, "models");
                 for t in &tasks {
-                    let data = load_task(&memory, t, &[], &encoder, pool, |_| {})?;
+                    let merged = match split_kind {
+                        SplitKind::UnseenObject => Vec::new(),
+                        SplitKind::CrossCategory => cross_family(t, &all_tasks),
+                    };
+                    if split_kind == SplitKind::CrossCategory && merged.is_empty() {
+                        tracing::warn!(task = %t, "no other task shares its verb: no cross-category test");
+                        pb.inc((splits * 8) as u64);
+                        continue;
+                    }
+                    let data = load_task(&memory, t, &merged, &encoder, pool, |_| {})?;
                     let dense = dense_features(&data.entries, &encoder, !no_mirror)?;
                     for s in 0..splits as u64 {
-                        let (train, test) = split(&data, 1000 + s);
+                        // Cross-category: the test set is the whole task; the seed varies the training alone.
+                        let (train, test) = match split_kind {
+                            SplitKind::UnseenObject => split(&data, 1000 + s),
+                            SplitKind::CrossCategory => cross_split(&data),
+                        };
                         errors.push(RAM, t, ram_baseline(&data, &dense, &train, &test)?);
                         let mut variants: Vec<(String, usize, WeightMode)> =
                             (0..=4).map(|k| (format!("RAAP K={k}"), k, WeightMode::FULL)).collect();
@@ -156,13 +200,16 @@ fn main() -> ExitCode {
                     }
                 }
                 pb.finish_and_clear();
-                let tb = tables::tables(&errors, &tasks, splits, 4);
+                let tested: Vec<String> = tasks.iter().filter(|t| errors.has_task(t)).cloned().collect();
+                let tb = tables::tables(&errors, &tested, splits, 4);
                 std::fs::create_dir_all(&out_dir)?;
-                let md = tables::markdown(&tb);
+                let md = format!("Protocol: {split_kind:?}.\n\n{}", tables::markdown(&tb));
                 std::fs::write(out_dir.join("results.md"), &md)?;
                 std::fs::write(
                     out_dir.join("results.json"),
-                    serde_json::to_vec_pretty(&serde_json::json!({"tables": tb, "errors": errors}))?,
+                    serde_json::to_vec_pretty(
+                        &serde_json::json!({"protocol": split_kind, "tables": tb, "errors": errors}),
+                    )?,
                 )?;
                 raap_lab::plot::k_sweep_png(&tb.k_sweep).save(out_dir.join("k_sweep.png"))?;
                 raap_cli::emit(a.output, &tb, |_| md.clone())

@@ -66,6 +66,11 @@ enum Cmd {
         #[arg(long)]
         robot_contacts: bool,
     },
+    /// List the tasks: one id per line (with --instructions: id, a tab, the instruction, a tab, the category).
+    Tasks {
+        #[arg(long)]
+        instructions: bool,
+    },
     /// Time whole episodes (scene build, IK, physics, 15 Hz RGB-D rendering) per task.
     Bench {
         #[arg(long, default_value = "all")]
@@ -93,6 +98,22 @@ struct BenchRow {
 fn main() -> ExitCode {
     run_main(|| {
         let cli = Cli::parse();
+        if let Cmd::Tasks { instructions } = cli.cmd {
+            let rows: Vec<serde_json::Value> = Task::ALL
+                .iter()
+                .map(|t| serde_json::json!({"id": t.id(), "instruction": t.instruction(), "category": t.category()}))
+                .collect();
+            return emit(cli.output, &rows, |_| {
+                let line = |t: &Task| {
+                    if instructions {
+                        format!("{}\t{}\t{}", t.id(), t.instruction(), t.category())
+                    } else {
+                        t.id().into()
+                    }
+                };
+                Task::ALL.iter().map(line).collect::<Vec<_>>().join("\n")
+            });
+        }
         let robot = RobotFiles::locate().context("robot models (run `make setup`, or set RAAP_SIM_ROBOTS)")?;
         match cli.cmd {
             Cmd::Generate { tasks: t, episodes, seed, out, layout, sheet } => {
@@ -146,6 +167,7 @@ fn main() -> ExitCode {
                 print!("{}", spec.mjcf(&robot)?);
                 Ok(())
             }
+            Cmd::Tasks { .. } => unreachable!("answered before the robot files are located"),
             Cmd::Bench { tasks: t, episodes, seed } => {
                 let mut renderer = None;
                 let mut rows = Vec::new();

@@ -7,13 +7,17 @@
 
 mod bottle;
 mod bowl;
+mod can;
+mod carton;
 mod door_cabinet;
 mod drawer;
+mod fridge;
 mod handle;
 mod kettle;
 mod microwave;
 pub mod mjcf;
 pub mod mug;
+mod pan;
 mod plate;
 
 pub use handle::{HandleShape, HandleSpec};
@@ -35,9 +39,29 @@ pub enum ObjectKind {
     Bottle,
     Kettle,
     Plate,
+    Fridge,
+    Can,
+    Carton,
+    Pan,
 }
 
 impl ObjectKind {
+    /// Every kind, in the order they were added.
+    pub const ALL: [ObjectKind; 12] = [
+        ObjectKind::DrawerCabinet,
+        ObjectKind::DoorCabinet,
+        ObjectKind::Microwave,
+        ObjectKind::Mug,
+        ObjectKind::Bowl,
+        ObjectKind::Bottle,
+        ObjectKind::Kettle,
+        ObjectKind::Plate,
+        ObjectKind::Fridge,
+        ObjectKind::Can,
+        ObjectKind::Carton,
+        ObjectKind::Pan,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             ObjectKind::DrawerCabinet => "drawer_cabinet",
@@ -48,11 +72,18 @@ impl ObjectKind {
             ObjectKind::Bottle => "bottle",
             ObjectKind::Kettle => "kettle",
             ObjectKind::Plate => "plate",
+            ObjectKind::Fridge => "fridge",
+            ObjectKind::Can => "can",
+            ObjectKind::Carton => "carton",
+            ObjectKind::Pan => "pan",
         }
     }
 
     pub fn is_graspable(self) -> bool {
-        matches!(self, ObjectKind::Mug | ObjectKind::Bowl | ObjectKind::Bottle | ObjectKind::Kettle | ObjectKind::Plate)
+        !matches!(
+            self,
+            ObjectKind::DrawerCabinet | ObjectKind::DoorCabinet | ObjectKind::Microwave | ObjectKind::Fridge
+        )
     }
 }
 
@@ -132,6 +163,10 @@ pub fn generate(kind: ObjectKind, rng: &mut impl Rng) -> ObjectModel {
         ObjectKind::Bottle => bottle::generate(rng),
         ObjectKind::Kettle => kettle::generate(rng),
         ObjectKind::Plate => plate::generate(rng),
+        ObjectKind::Fridge => fridge::generate(rng),
+        ObjectKind::Can => can::generate(rng),
+        ObjectKind::Carton => carton::generate(rng),
+        ObjectKind::Pan => pan::generate(rng),
     }
 }
 
@@ -178,16 +213,7 @@ mod tests {
 
     #[test]
     fn every_kind_is_deterministic_and_grasp_axes_are_orthonormal() {
-        for kind in [
-            ObjectKind::DrawerCabinet,
-            ObjectKind::DoorCabinet,
-            ObjectKind::Microwave,
-            ObjectKind::Mug,
-            ObjectKind::Bowl,
-            ObjectKind::Bottle,
-            ObjectKind::Kettle,
-            ObjectKind::Plate,
-        ] {
+        for kind in ObjectKind::ALL {
             let make = |seed| {
                 let mut rng = ChaCha8Rng::seed_from_u64(seed);
                 generate(kind, &mut rng)

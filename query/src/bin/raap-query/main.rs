@@ -9,9 +9,12 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::{Args, Parser, Subcommand};
 use raap_cli::{OutputArgs, UsageError, emit, run_main};
-use raap_query::{Answer, Engine, EngineOptions, QueryFiles, QuerySegmenter, RequestError, picture, serve};
+use raap_query::{
+    Answer, ContactMode, Engine, EngineOptions, QueryFiles, QuerySegmenter, RequestError, picture, serve,
+};
 
 mod bench;
+mod eval;
 
 #[derive(Parser)]
 #[command(name = "raap-query", version, about = "Predict where to act and how to move for an image and a task")]
@@ -114,6 +117,31 @@ enum Cmd {
         query: QueryArgs,
         #[arg(long, default_value_t = 20)]
         runs: usize,
+    },
+    /// Score the engine on ground-truth scenes (raap-sim's gt layout): contact error, direction error,
+    /// same-category precision@K, per task; writes eval.json and eval.md with --out.
+    Eval {
+        #[command(flatten)]
+        engine: EngineArgs,
+        /// A scene folder (gt.json), a benchmark folder (gt/<episode>/) or a folder of scenes; repeatable.
+        #[arg(long, required = true)]
+        scenes: Vec<PathBuf>,
+        /// Contact rules to compare, each asked of every scene.
+        #[arg(long, value_enum, value_delimiter = ',', default_value = "top1,vote")]
+        contact: Vec<ContactMode>,
+        #[arg(short, long, default_value_t = 3)]
+        k: usize,
+        #[arg(long, value_enum, default_value = "segment")]
+        region: eval::EvalRegion,
+        /// The first N scenes only.
+        #[arg(long)]
+        limit: Option<usize>,
+        /// Also measure same-category precision@K of exact task-filtered retrieval under these global
+        /// embeddings (each memory crop encoded once more).
+        #[arg(long, value_enum, value_delimiter = ',')]
+        retrieval: Vec<raap_query::eval::pooling::Pooling>,
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -239,6 +267,14 @@ fn main() -> ExitCode {
                 anyhow::ensure!(runs > 0, UsageError("--runs must be at least 1".into()));
                 let report = bench::run(&engine.options()?, &query.files()?, runs)?;
                 emit(cli.out, &report, bench::render)
+            }
+            Some(Cmd::Eval { engine, scenes, contact, k, region, limit, retrieval, out }) => {
+                anyhow::ensure!(!contact.is_empty(), UsageError("--contact needs at least one rule".into()));
+                let report = eval::run(&engine.options()?, &scenes, &contact, k, region, limit, &retrieval)?;
+                if let Some(dir) = &out {
+                    eval::write(&report, dir)?;
+                }
+                emit(cli.out, &report, |r| r.markdown.clone())
             }
         }
     })
