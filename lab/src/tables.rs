@@ -158,8 +158,9 @@ pub fn markdown(t: &Tables) -> String {
     let samples = t.test_samples_per_split.iter().map(|n| n.to_string()).collect::<Vec<_>>().join(", ");
     let _ = writeln!(
         s,
-        "**Table 1.** MAE° (lower is better), mean over {} splits ({samples} test samples per split), with bootstrap 95 % intervals.\n",
-        t.splits
+        "**Table 1.** MAE° (lower is better), mean over {} split{} ({samples} test samples per split), with bootstrap 95 % intervals.\n",
+        t.splits,
+        if t.splits == 1 { "" } else { "s" }
     );
     header(&mut s, "method");
     body(&mut s, &t.table1_ci, &[RAM, K0, K3]);

@@ -1,7 +1,7 @@
 //! A bottle: body, shoulder, neck and cap; grasped from above around the neck. An empty glass bottle: the
 //! glass is a 3 mm shell (0.2–0.45 kg), the cap solid plastic.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -38,11 +38,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
         neck_r * 1.15,
         cap_rgb,
     );
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_bottle", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_bottle", &placement, &g.xml);
     let grasp_local = Vector3::new(0.0, 0.0, neck0 + neck_h * 0.5);
     ObjectModel {
         kind: ObjectKind::Bottle,

@@ -1,6 +1,6 @@
 //! A bowl: a foot and two stacked flaring bands with a lighter inside; grasped from above at the rim.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -22,11 +22,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     g.cylinder(Vector3::new(0.0, 0.0, height * 0.5), Vector3::new(0.0, 0.0, height), radius, rgb);
     g.mass = Mass::Solid { density_kg_m3: density::CERAMIC };
     g.cylinder(Vector3::new(0.0, 0.0, height - 0.001), Vector3::new(0.0, 0.0, height + 0.0005), radius * 0.9, inner);
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_bowl", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_bowl", &placement, &g.xml);
     let radial = Vector3::new(rim_angle.cos(), rim_angle.sin(), 0.0);
     let grasp_local = radial * (radius * 0.95) + Vector3::new(0.0, 0.0, height - 0.012);
     ObjectModel {

@@ -2,7 +2,7 @@
 //! grasped from above across its top. 0.3 mm metal shell plus its contents' weight is not modelled (an
 //! empty can, 15–60 g), as the benchmark's other vessels are empty.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -25,11 +25,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     }
     // The rolled rim and the lid, a little narrower than the body.
     g.cylinder(Vector3::new(0.0, 0.0, height), Vector3::new(0.0, 0.0, height + 0.004), radius * 0.92, metal);
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_can", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_can", &placement, &g.xml);
     let grasp_local = Vector3::new(0.0, 0.0, height - 0.012);
     ObjectModel {
         kind: ObjectKind::Can,

@@ -1,7 +1,7 @@
 //! A carton: a cardboard box (cereal, tea, a parcel) lying on the table, with a printed panel on its faces;
 //! grasped from above across its narrower side. 0.5 mm board at 700 kg/m³ (an empty box, 20–60 g).
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -28,11 +28,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
             panel,
         );
     }
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_carton", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_carton", &placement, &g.xml);
     let grasp_local = Vector3::new(0.0, 0.0, height - 0.015);
     ObjectModel {
         kind: ObjectKind::Carton,

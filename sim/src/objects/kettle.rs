@@ -2,7 +2,7 @@
 //! grasped from above on the handle's top bar. Body, lid and spout are steel shells (0.6 mm), knob and handle
 //! solid plastic: an empty kettle of 0.5–0.9 kg, not the 2–3 kg of a solid one.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -51,11 +51,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
         g.capsule(Vector3::new(xo, 0.0, zb), Vector3::new(radius * 0.9, 0.0, zb), handle_r, handle_rgb);
         (Vector3::new(radius + 0.018, 0.0, zt), Vector3::y())
     };
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_kettle", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_kettle", &placement, &g.xml);
     ObjectModel {
         kind: ObjectKind::Kettle,
         moving_body: "obj_kettle".into(),

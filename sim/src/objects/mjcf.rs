@@ -124,6 +124,14 @@ impl Geoms {
     }
 }
 
+/// A free-floating graspable: its body (joint `obj_free`) at `placement` holding `geoms`.
+pub fn free_body(name: &str, placement: &super::Placement, geoms: &str) -> String {
+    format!(
+        "{}<freejoint name=\"obj_free\"/>\n{geoms}</body>\n",
+        body_open(name, Vector3::from(placement.pos_m), placement.yaw_rad)
+    )
+}
+
 /// `<body>` with a yaw (rad) about z.
 pub fn body_open(name: &str, pos: Vector3<f64>, yaw_rad: f64) -> String {
     format!("<body name=\"{name}\" pos=\"{}\" euler=\"0 0 {yaw_rad:.6}\">\n", v3(pos))

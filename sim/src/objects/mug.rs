@@ -2,7 +2,7 @@
 //! grasped from above on the handle's top bar. The wall is real geometry, so the mass is the ceramic's
 //! (0.2–0.4 kg, like a real mug) and a pad can pinch the rim with one finger inside.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -46,11 +46,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     g.capsule(Vector3::new(radius * 0.9, 0.0, zt), Vector3::new(xo, 0.0, zt), handle_r, rgb);
     g.capsule(Vector3::new(xo, 0.0, zt), Vector3::new(xo, 0.0, zb), handle_r, rgb);
     g.capsule(Vector3::new(xo, 0.0, zb), Vector3::new(radius * 0.9, 0.0, zb), handle_r, rgb);
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_mug", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_mug", &placement, &g.xml);
     let grasp_local = Vector3::new(radius + handle_reach * 0.5, 0.0, zt);
     ObjectModel {
         kind: ObjectKind::Mug,

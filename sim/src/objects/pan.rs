@@ -1,7 +1,7 @@
 //! A saucepan: a round steel body with a long straight handle; grasped from above on the handle, a third of
 //! the way out. Body a 0.8 mm steel shell, handle solid plastic or wood-like (0.3–0.6 kg).
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -26,11 +26,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     let dir = Vector3::new(handle_tilt.cos(), 0.0, handle_tilt.sin());
     let h1 = h0 + dir * handle_len;
     g.capsule(h0, h1, handle_r, handle_rgb);
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_pan", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_pan", &placement, &g.xml);
     let grasp_local = h0 + dir * (handle_len * 0.45);
     ObjectModel {
         kind: ObjectKind::Pan,

@@ -1,6 +1,6 @@
 //! A plate: a thin disc with a raised rim band; grasped from above at the rim.
 
-use super::mjcf::{Geoms, Mass, body_open, density};
+use super::mjcf::{Geoms, Mass, density, free_body};
 use super::{Articulation, Grasp, ObjectKind, ObjectModel, random_colour};
 use nalgebra::Vector3;
 use rand::Rng;
@@ -21,11 +21,7 @@ pub fn generate(rng: &mut impl Rng) -> ObjectModel {
     g.cylinder(Vector3::new(0.0, 0.0, thick * 0.3), Vector3::new(0.0, 0.0, thick), radius, rgb);
     g.mass = Mass::Solid { density_kg_m3: density::CERAMIC };
     g.cylinder(Vector3::new(0.0, 0.0, thick), Vector3::new(0.0, 0.0, thick + 0.0008), radius * 0.7, centre_rgb);
-    let world = format!(
-        "{}<freejoint name=\"obj_free\"/>\n{}</body>\n",
-        body_open("obj_plate", Vector3::from(placement.pos_m), placement.yaw_rad),
-        g.xml
-    );
+    let world = free_body("obj_plate", &placement, &g.xml);
     let radial = Vector3::new(rim_angle.cos(), rim_angle.sin(), 0.0);
     let grasp_local = radial * (radius * 0.93) + Vector3::new(0.0, 0.0, thick * 0.65);
     ObjectModel {
