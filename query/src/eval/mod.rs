@@ -189,7 +189,6 @@ pub const ALL: &str = "all";
 pub fn summaries(records: &[Record]) -> BTreeMap<String, Vec<(String, Summary)>> {
     let mut out = BTreeMap::new();
     let mut variants: Vec<&str> = records.iter().map(|r| r.variant.as_str()).collect();
-    variants.dedup();
     variants.sort();
     variants.dedup();
     for v in variants {

@@ -50,11 +50,12 @@ pub fn run(
     anyhow::ensure!(k <= engine.max_k(), "-k {k}: the checkpoint's model takes at most {}", engine.max_k());
     let pb = raap_cli::bar((scenes.len() * contact.len()) as u64, "scenes");
     let mut records = Vec::new();
-    for s in &scenes {
-        let q = query(s, k, region)?;
+    // Each scene's image and region read once, for the variants and the retrieval study alike.
+    let queries = scenes.iter().map(|s| Ok((s.clone(), query(s, k, region)?))).collect::<Result<Vec<_>>>()?;
+    for (s, q) in &queries {
         for &mode in contact {
             let name = format!("{mode:?}").to_lowercase();
-            match engine.query_opts(&q, &QueryOptions { contact: mode, ..Default::default() }) {
+            match engine.query_opts(q, &QueryOptions { contact: mode, ..Default::default() }) {
                 Ok((a, _)) => records.push(Record::new(s, &name, &a)),
                 // One scene the engine cannot answer (no object found, say) does not stop the rest.
                 Err(e) => tracing::warn!(scene = %s.id, variant = %name, "not answered: {e}"),
@@ -67,7 +68,6 @@ pub fn run(
     let mut markdown = markdown(&summaries, k);
     let mut retrieval = Vec::new();
     if !poolings.is_empty() {
-        let queries = scenes.iter().map(|s| Ok((s.clone(), query(s, k, region)?))).collect::<Result<Vec<_>>>()?;
         let pb = raap_cli::bar((engine.entries().len() + queries.len()) as u64, "crops");
         retrieval = raap_query::eval::retrieval::study(&engine, &queries, poolings, k.max(1), || pb.inc(1))?;
         pb.finish_and_clear();
