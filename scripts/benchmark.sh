@@ -7,7 +7,7 @@
 #   scripts/benchmark.sh [OUT]        # default OUT: target/bench23
 #
 # Knobs (environment): RAAP_BENCH_EPISODES (150), RAAP_BENCH_HELDOUT (20), RAAP_BENCH_JOBS (2: one generator per
-# core), RAAP_BENCH_EPOCHS (15), RAAP_BIN (target/debug). The tasks are dealt round-robin to the jobs; each job
+# core), RAAP_BENCH_DISTRACTORS (2 per scene), RAAP_BENCH_EPOCHS (15), RAAP_BIN (target/debug). The tasks are dealt round-robin to the jobs; each job
 # generates its tasks and then ingests them, one ingest at a time (flock), so one half is ingested while the other
 # is still generated. Prints the time of every phase; exits non-zero if any phase fails.
 set -euo pipefail
@@ -18,6 +18,7 @@ episodes=${RAAP_BENCH_EPISODES:-150}
 heldout=${RAAP_BENCH_HELDOUT:-20}
 jobs=${RAAP_BENCH_JOBS:-2}
 epochs=${RAAP_BENCH_EPOCHS:-15}
+distractors=${RAAP_BENCH_DISTRACTORS:-2}
 mapfile -t tasks < <("$bin/raap-sim" tasks)
 [ "${#tasks[@]}" -gt 0 ] || { echo "raap-sim tasks listed no task" >&2; exit 1; }
 mkdir -p "$out"
@@ -33,8 +34,10 @@ job() {
   local csv
   csv=$(IFS=,; echo "${list[*]}")
   stamp "job $j: generating $csv ($episodes demonstrations each)"
-  "$bin/raap-sim" generate --tasks "$csv" --episodes "$episodes" --seed 1 --out "$out/sim_$j" --layout droid-raw,gt
-  "$bin/raap-sim" generate --tasks "$csv" --episodes "$heldout" --seed 9000 --out "$out/heldout_$j" --layout gt
+  "$bin/raap-sim" generate --tasks "$csv" --episodes "$episodes" --seed 1 --out "$out/sim_$j" --layout droid-raw,gt \
+      --distractors "$distractors"
+  "$bin/raap-sim" generate --tasks "$csv" --episodes "$heldout" --seed 9000 --out "$out/heldout_$j" --layout gt \
+      --distractors "$distractors"
   stamp "job $j: generated; ingesting"
   flock "$out/.ingest.lock" "$bin/raap-ingest" droid-raw "$out/sim_$j/droid_raw" --out "$out/memory" --segmenter saliency
   stamp "job $j: ingested"

@@ -35,6 +35,7 @@ fn task_memory(task: Task) -> PathBuf {
         out: root.join("sim"),
         layouts: vec![raap_sim::generate::Layout::DroidRaw],
         sheet: false,
+        distractors: 0,
     };
     raap_sim::generate::generate(&cfg, &robot, |_| {}).unwrap();
     let raw = root.join("sim/droid_raw/1.0.1");

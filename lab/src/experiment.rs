@@ -2,12 +2,13 @@
 //! the seeded 70/30 split, evaluation of a trained model, and the RAM-style single-reference baseline.
 
 use raap_geometry::angle_deg;
-use raap_models::ImageEncoder;
+use raap_models::{ImageEncoder, TextEncoder};
 use raap_schemas::{MemoryDir, MemoryEntry, task_key};
 
 use crate::train::{Sample, candidates};
 use raap_predictor::cache::{TokenCache, decode_crop};
 use raap_predictor::dense::{DenseFeatures, TransferOptions};
+use raap_predictor::dense_cache::DenseCache;
 use raap_predictor::model::{AlignmentModel, WeightMode};
 use raap_predictor::predict::RefInput;
 use raap_predictor::ram;
@@ -57,11 +58,44 @@ pub fn load_task(
             tokens_flip: t.tokens_flip,
             direction: e.direction,
             embedding: e.embedding.clone(),
+            task_embedding: Vec::new(),
         })
         .collect();
     let own = (0..entries.len()).filter(|&i| entries[i].task_key == key).collect();
     let [r, c] = cache.info.grid;
     Ok(TaskData { task_key: key, entries, samples, own, n_tokens: r * c, token_dim: cache.info.token_dim })
+}
+
+/// Every entry of `tasks` for one multi-task model: each task is its own (split into train and test), its
+/// entries retrieve only from its own (as the query engine's task filter does), and each sample carries its
+/// task text's embedding from `text`.
+pub fn load_tasks_conditioned(
+    memory: &MemoryDir,
+    tasks: &[String],
+    encoder: &dyn ImageEncoder,
+    text: &dyn TextEncoder,
+    pool: usize,
+    progress: impl FnMut(usize),
+) -> Result<TaskData> {
+    let (first, rest) = tasks
+        .split_first()
+        .ok_or_else(|| PredictorError::Input("a multi-task model needs at least one task".into()))?;
+    let mut data = load_task(memory, first, rest, encoder, pool, progress)?;
+    let mut texts: Vec<&str> = data.entries.iter().map(|e| e.task.as_str()).collect();
+    texts.sort();
+    texts.dedup();
+    let embedded: std::collections::HashMap<&str, Vec<f32>> = texts.iter().copied().zip(text.encode(&texts)?).collect();
+    for (s, e) in data.samples.iter_mut().zip(&data.entries) {
+        s.group = e.task_key.clone();
+        s.task_embedding = embedded[e.task.as_str()].clone();
+    }
+    for t in rest {
+        if !data.entries.iter().any(|e| e.task_key == task_key(t)) {
+            return Err(PredictorError::Input(format!("{}: no entry has task {t:?}", memory.root().display())));
+        }
+    }
+    data.own = (0..data.entries.len()).collect();
+    Ok(data)
 }
 
 /// Seeded 70/30 split of the task's own entries; merged-task entries all join the training side.
@@ -103,7 +137,9 @@ pub fn evaluate(
                 .into_iter()
                 .map(|(i, s)| RefInput { tokens: &samples[i].tokens, direction: samples[i].direction, similarity: s })
                 .collect();
-            Ok(angle_deg(model.predict_with(&samples[q].tokens, &refs, mode)?.direction, samples[q].direction))
+            let task = Some(samples[q].task_embedding.as_slice());
+            let pred = model.predict_for_task(&samples[q].tokens, &refs, task, mode)?;
+            Ok(angle_deg(pred.direction, samples[q].direction))
         })
         .collect()
 }
@@ -122,8 +158,19 @@ pub fn ram_baseline(data: &TaskData, dense: &[DenseFeatures], train: &[usize], t
 }
 
 /// Full-resolution dense features of every entry's crop (for contact transfer and the RAM baseline), with
-/// those of the mirrored crops when `mirror` (mirror-robust transfer, one more backbone pass per crop).
-pub fn dense_features(entries: &[MemoryEntry], encoder: &dyn ImageEncoder, mirror: bool) -> Result<Vec<DenseFeatures>> {
+/// those of the mirrored crops when `mirror` (mirror-robust transfer, as queries use it: from and into the
+/// memory's dense token cache, so each entry is encoded once for every run and every query).
+pub fn dense_features(
+    memory: &MemoryDir,
+    entries: &[MemoryEntry],
+    encoder: &dyn ImageEncoder,
+    mirror: bool,
+) -> Result<Vec<DenseFeatures>> {
+    if mirror && !entries.is_empty() {
+        let probe = encoder.encode(&[&decode_crop(&entries[0])?])?.remove(0);
+        let cache = DenseCache::open(memory.root(), &encoder.info().id, probe.grid, probe.token_dim)?;
+        return Ok(cache.get_or_build(&entries.iter().collect::<Vec<_>>(), encoder)?.0);
+    }
     let mut out = Vec::with_capacity(entries.len());
     for chunk in entries.chunks(8) {
         let imgs = chunk.iter().map(decode_crop).collect::<Result<Vec<_>>>()?;

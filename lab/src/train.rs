@@ -26,6 +26,8 @@ pub struct Sample {
     pub direction: [f32; 2],
     /// Unit global embedding used for retrieval.
     pub embedding: Vec<f32>,
+    /// The task text's embedding, for a multi-task model (empty otherwise).
+    pub task_embedding: Vec<f32>,
 }
 
 /// A query and its references (sample index, retrieval similarity); `flip` mirrors the whole episode.
@@ -126,7 +128,14 @@ pub fn make_batch(model: &AlignmentModel, samples: &[Sample], eps: &[&Episode]) 
             tensor(sims.collect(), &[b, k])?,
         ))
     };
-    Ok((Batch { query: tensor(q, &[b, n, t])?, refs }, tensor(target, &[b, 2])?))
+    let task_dim = model.config.task_dim;
+    let task = if task_dim == 0 {
+        None
+    } else {
+        let e: Vec<f32> = eps.iter().flat_map(|e| samples[e.query].task_embedding.iter().copied()).collect();
+        Some(tensor(e, &[b, task_dim])?)
+    };
+    Ok((Batch { query: tensor(q, &[b, n, t])?, refs, task }, tensor(target, &[b, 2])?))
 }
 
 /// Trains `model` on `episodes`; `on_epoch(epoch, loss)` is called after every epoch (progress bars).

@@ -20,6 +20,7 @@ fn tiny(k: usize) -> ModelConfig {
         k,
         weights: WeightMode::FULL,
         sim_temperature: 1.0,
+        task_dim: 0,
     }
 }
 
@@ -45,6 +46,7 @@ fn samples(n: usize, seed: u64) -> Vec<Sample> {
                 tokens_flip,
                 direction: [a.cos(), a.sin()],
                 embedding,
+                task_embedding: Vec::new(),
             }
         })
         .collect()
@@ -164,6 +166,7 @@ fn checkpoint_round_trip_gives_identical_outputs() {
         backbone_id: "test-backbone".into(),
         token_pool: 1,
         training: serde_json::json!({"note": "untrained"}),
+        text_model_id: None,
     };
     let dir = tempfile::tempdir().unwrap();
     save_checkpoint(dir.path(), &model, &cfg).unwrap();

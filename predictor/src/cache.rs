@@ -55,8 +55,54 @@ pub fn pool_tokens(f: &ImageFeatures, pool: usize) -> (Vec<f32>, [usize; 2]) {
     (out, [pr, pc])
 }
 
-fn sanitize(id: &str) -> String {
+pub(crate) fn sanitize(id: &str) -> String {
     id.chars().map(|c| if c.is_ascii_alphanumeric() || "-_.".contains(c) { c } else { '_' }).collect()
+}
+
+/// Makes `dir` hold a cache described by `info`: a folder whose `cache.json` says otherwise (another model,
+/// grid or width) is emptied first.
+pub(crate) fn open_dir<I: Serialize + serde::de::DeserializeOwned + PartialEq>(dir: &Path, info: &I) -> Result<()> {
+    let meta = dir.join("cache.json");
+    let current = std::fs::read(&meta).ok().and_then(|b| serde_json::from_slice::<I>(&b).ok());
+    if current.as_ref() == Some(info) {
+        return Ok(());
+    }
+    if dir.exists() {
+        tracing::info!(dir = %dir.display(), "token cache is for another model or layout: rebuilding");
+        std::fs::remove_dir_all(dir).map_err(PredictorError::io(dir))?;
+    }
+    std::fs::create_dir_all(dir).map_err(PredictorError::io(dir))?;
+    let json = serde_json::to_vec_pretty(info).expect("cache info serialises");
+    raap_schemas::write_atomic(&meta, |f| std::io::Write::write_all(f, &json)).map_err(PredictorError::io(&meta))
+}
+
+/// Writes the tensors beside `path`, then renames: a crash never leaves a half-written entry visible, and two
+/// threads filling the same entry (a serving engine) never share a temporary file.
+pub(crate) fn save_atomic(dir: &Path, path: &Path, map: &HashMap<String, Tensor>) -> Result<()> {
+    static NEXT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let name = path.file_name().map(|f| f.to_string_lossy().into_owned()).unwrap_or_default();
+    let tmp = dir.join(format!(".{name}.{}.{n}.tmp", std::process::id()));
+    candle_core::safetensors::save(map, &tmp)?;
+    std::fs::rename(&tmp, path).map_err(PredictorError::io(path))
+}
+
+/// The tensors of one cache file.
+pub(crate) fn load(path: &Path) -> Result<HashMap<String, Tensor>> {
+    candle_core::safetensors::load(path, &Device::Cpu)
+        .map_err(|e| PredictorError::Format { path: path.to_path_buf(), reason: e.to_string() })
+}
+
+/// Tensor `name` of a cache file as f32, which must hold `n` values.
+pub(crate) fn read(t: &HashMap<String, Tensor>, path: &Path, name: &str, n: usize) -> Result<Vec<f32>> {
+    let bad = |reason: String| PredictorError::Format { path: path.to_path_buf(), reason };
+    let v: Vec<f32> = t
+        .get(name)
+        .ok_or_else(|| bad(format!("no tensor {name:?}")))?
+        .to_dtype(DType::F32)?
+        .flatten_all()?
+        .to_vec1()?;
+    if v.len() != n { Err(bad(format!("{name} has {} values, expected {n}", v.len()))) } else { Ok(v) }
 }
 
 pub struct TokenCache {
@@ -76,18 +122,7 @@ impl TokenCache {
             token_dim,
             dtype: "f16".into(),
         };
-        let meta = dir.join("cache.json");
-        let current = std::fs::read(&meta).ok().and_then(|b| serde_json::from_slice::<CacheInfo>(&b).ok());
-        if current.as_ref() != Some(&info) {
-            if dir.exists() {
-                tracing::info!(dir = %dir.display(), "token cache is for another model or layout: rebuilding");
-                std::fs::remove_dir_all(&dir).map_err(PredictorError::io(&dir))?;
-            }
-            std::fs::create_dir_all(&dir).map_err(PredictorError::io(&dir))?;
-            let json = serde_json::to_vec_pretty(&info).expect("cache info serialises");
-            raap_schemas::write_atomic(&meta, |f| std::io::Write::write_all(f, &json))
-                .map_err(PredictorError::io(&meta))?;
-        }
+        open_dir(&dir, &info)?;
         Ok(TokenCache { dir, info })
     }
 
@@ -100,19 +135,9 @@ impl TokenCache {
         if !path.exists() {
             return Ok(None);
         }
-        let bad = |reason: String| PredictorError::Format { path: path.clone(), reason };
-        let t = candle_core::safetensors::load(&path, &Device::Cpu).map_err(|e| bad(e.to_string()))?;
+        let t = load(&path)?;
         let n = self.info.grid[0] * self.info.grid[1] * self.info.token_dim;
-        let read = |name: &str| -> Result<Vec<f32>> {
-            let v: Vec<f32> = t
-                .get(name)
-                .ok_or_else(|| bad(format!("no tensor {name:?}")))?
-                .to_dtype(DType::F32)?
-                .flatten_all()?
-                .to_vec1()?;
-            if v.len() != n { Err(bad(format!("{name} has {} values, expected {n}", v.len()))) } else { Ok(v) }
-        };
-        Ok(Some(EntryTokens { tokens: read("tokens")?, tokens_flip: read("tokens_flip")? }))
+        Ok(Some(EntryTokens { tokens: read(&t, &path, "tokens", n)?, tokens_flip: read(&t, &path, "tokens_flip", n)? }))
     }
 
     pub fn put(&self, entry_id: &str, t: &EntryTokens) -> Result<()> {
@@ -121,11 +146,7 @@ impl TokenCache {
             |v: &[f32]| -> Result<Tensor> { Ok(Tensor::from_slice(v, shape, &Device::Cpu)?.to_dtype(DType::F16)?) };
         let map =
             HashMap::from([("tokens".to_string(), f16(&t.tokens)?), ("tokens_flip".to_string(), f16(&t.tokens_flip)?)]);
-        let path = self.path(entry_id);
-        // Write beside, then rename: a crash never leaves a half-written entry visible.
-        let tmp = self.dir.join(format!(".{}.{}.tmp", sanitize(entry_id), std::process::id()));
-        candle_core::safetensors::save(&map, &tmp)?;
-        std::fs::rename(&tmp, &path).map_err(PredictorError::io(&path))
+        save_atomic(&self.dir, &self.path(entry_id), &map)
     }
 
     /// Tokens of every entry, encoding (crop and mirrored crop) only those not cached yet.

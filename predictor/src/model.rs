@@ -5,6 +5,10 @@
 //! References: FiLM from their direction (γ = 1 + Δγ so an untrained FiLM is the identity **(raap)**), plus
 //! the reference-ID embedding E_k. Dual weights ŵ_k enter the cross-attention as `log ŵ_k` added to the
 //! logits of every key of reference k **(raap)**. Then `[CLS]` + L encoder layers + an MLP head → (x, y).
+//! A multi-task model (`task_dim > 0`) **(raap)** is FiLM-conditioned on the task text's embedding (MiniLM):
+//! the query tokens and the `[CLS]` feature before the head are each scaled and shifted by an MLP of it, so
+//! one model serves tasks whose directions differ for the same-looking object (open vs close: a sign, which
+//! an additive bias cannot give; measured, docs/predictor.md).
 
 use candle_core::{D, DType, Device, Module, Tensor};
 use candle_nn::{Init, Linear, VarBuilder, VarMap, linear};
@@ -50,6 +54,9 @@ pub struct ModelConfig {
     pub weights: WeightMode,
     /// Temperature τ of softmax(s/τ) over retrieval similarities (paper: plain softmax, τ = 1).
     pub sim_temperature: f32,
+    /// Width of the task-text embedding the model is conditioned on (0: not conditioned; older checkpoints).
+    #[serde(default)]
+    pub task_dim: usize,
 }
 
 impl ModelConfig {
@@ -67,14 +74,17 @@ impl ModelConfig {
             k: 3,
             weights: WeightMode::FULL,
             sim_temperature: 1.0,
+            task_dim: 0,
         }
     }
 }
 
-/// A batch of episodes with the same K. Shapes: query B×N×T, refs B×K×N×T, dirs B×K×2, sims B×K.
+/// A batch of episodes with the same K. Shapes: query B×N×T, refs B×K×N×T, dirs B×K×2, sims B×K, and the
+/// queries' task embeddings B×task_dim for a multi-task model.
 pub struct Batch {
     pub query: Tensor,
     pub refs: Option<(Tensor, Tensor, Tensor)>,
+    pub task: Option<Tensor>,
 }
 
 /// Outputs: raw B×2 direction; per-reference gate w_k and final weight ŵ_k (B×K) when K > 0.
@@ -88,6 +98,8 @@ pub struct AlignmentModel {
     pub config: ModelConfig,
     pub varmap: VarMap,
     proj: Linear,
+    /// Task embedding → (γ, β) for the query tokens and (γ, β) for the head's input, 4d (multi-task only).
+    task_film: Option<Mlp>,
     pos: Tensor,
     film: Mlp,
     ref_id: Tensor,
@@ -119,6 +131,11 @@ impl AlignmentModel {
             .collect::<candle_core::Result<Vec<_>>>()?;
         Ok(AlignmentModel {
             proj: linear(config.token_dim, d, vb.pp("proj"))?,
+            task_film: if config.task_dim > 0 {
+                Some(Mlp::new(config.task_dim, h, 4 * d, vb.pp("task_film"))?)
+            } else {
+                None
+            },
             pos: vb.get_with_hints((config.n_tokens, d), "pos_emb", emb)?,
             film: Mlp::new(2, h, 2 * d, vb.pp("film"))?,
             ref_id: vb.get_with_hints((config.max_refs, d), "ref_id_emb", emb)?,
@@ -175,6 +192,24 @@ impl AlignmentModel {
         let c = &self.config;
         let (b, n, _) = batch.query.dims3()?;
         let q = self.proj.forward(&batch.query)?.broadcast_add(&self.pos)?;
+        // FiLM of the task: γ = 1 + Δγ, so an untrained one is the identity (as the references' FiLM).
+        let task_film = match (&self.task_film, &batch.task) {
+            (Some(f), Some(t)) => {
+                let f = f.forward(t)?; // B×4d
+                let part = |i: usize| f.narrow(D::Minus1, i * c.d_model, c.d_model);
+                Some([(part(0)? + 1.0)?, part(1)?, (part(2)? + 1.0)?, part(3)?])
+            }
+            (None, _) => None,
+            (Some(_), None) => {
+                return Err(crate::PredictorError::Input(
+                    "the model is conditioned on the task: its text embedding is missing".into(),
+                ));
+            }
+        };
+        let q = match &task_film {
+            Some([g, b, _, _]) => q.broadcast_mul(&g.unsqueeze(1)?)?.broadcast_add(&b.unsqueeze(1)?)?,
+            None => q,
+        };
         let (mut x, gate, weight) = match &batch.refs {
             None => (q, None, None),
             Some((refs, dirs, sims)) => {
@@ -202,7 +237,10 @@ impl AlignmentModel {
         for layer in &self.layers {
             x = layer.forward(&x)?;
         }
-        let cls = self.ln_out.forward(&x.narrow(1, 0, 1)?.squeeze(1)?)?;
+        let mut cls = self.ln_out.forward(&x.narrow(1, 0, 1)?.squeeze(1)?)?;
+        if let Some([_, _, g, b]) = &task_film {
+            cls = ((cls * g)? + b)?;
+        }
         Ok(Output { raw: self.head.forward(&cls)?, gate, weight })
     }
 

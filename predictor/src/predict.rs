@@ -48,7 +48,19 @@ impl AlignmentModel {
     }
 
     pub fn predict_with(&self, query_tokens: &[f32], refs: &[RefInput<'_>], mode: WeightMode) -> Result<Prediction> {
-        let ModelConfig { n_tokens: n, token_dim: t, max_refs, .. } = self.config;
+        self.predict_for_task(query_tokens, refs, None, mode)
+    }
+
+    /// [`Self::predict_with`] with the task text's embedding, which a multi-task model (`task_dim > 0`) needs
+    /// and any other model ignores.
+    pub fn predict_for_task(
+        &self,
+        query_tokens: &[f32],
+        refs: &[RefInput<'_>],
+        task: Option<&[f32]>,
+        mode: WeightMode,
+    ) -> Result<Prediction> {
+        let ModelConfig { n_tokens: n, token_dim: t, max_refs, task_dim, .. } = self.config;
         if refs.len() > max_refs {
             return Err(PredictorError::Input(format!(
                 "{} references, the model takes at most {max_refs}",
@@ -65,7 +77,11 @@ impl AlignmentModel {
             let sims: Vec<f32> = refs.iter().map(|r| r.similarity).collect();
             Some((tensor(toks, &[1, k, n, t])?, tensor(dirs, &[1, k, 2])?, tensor(sims, &[1, k])?))
         };
-        let out = self.forward(&Batch { query, refs: refs_t }, mode)?;
+        let task = match task {
+            Some(e) if task_dim > 0 => Some(tensor(e.to_vec(), &[1, task_dim])?),
+            _ => None,
+        };
+        let out = self.forward(&Batch { query, refs: refs_t, task }, mode)?;
         let raw: Vec<f32> = out.raw.flatten_all()?.to_vec1()?;
         let row = |t: Option<Tensor>| -> Result<Vec<f32>> {
             Ok(match t {
@@ -88,6 +104,9 @@ pub struct CheckpointConfig {
     pub token_pool: usize,
     /// How it was trained (task, split, epochs, losses), for people.
     pub training: serde_json::Value,
+    /// Id of the text encoder whose task embeddings a multi-task model was trained on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub text_model_id: Option<String>,
 }
 
 pub const WEIGHTS_FILE: &str = "model.safetensors";

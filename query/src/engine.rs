@@ -11,6 +11,7 @@ use raap_models::{
     BertTextEncoder, ImageEncoder, ModelsConfig, OnnxImageEncoder, OnnxSegmenter, Segmenter, SegmenterSpec, TextEncoder,
 };
 use raap_predictor::cache::{TokenCache, decode_crop, pool_tokens};
+use raap_predictor::dense_cache::DenseCache;
 use raap_predictor::{
     AlignmentModel, CheckpointConfig, DenseFeatures, RefInput, Registry, TransferOptions, crop_px_to_frame,
     load_checkpoint, transfer_contact,
@@ -199,6 +200,8 @@ pub struct Engine {
     by_task: std::collections::HashMap<String, usize>,
     default_checkpoint: usize,
     cache: TokenCache,
+    /// Full-grid tokens of the references (and their mirrors) for contact transfer: no backbone pass for them.
+    dense: DenseCache,
     filter: TaskFilterConfig,
     /// Task text → its embedding: an operator repeats the same few tasks, and MiniLM costs ~50 ms a call.
     task_embeddings: std::sync::Mutex<std::collections::HashMap<String, Vec<f32>>>,
@@ -273,6 +276,17 @@ impl Engine {
         {
             problems.push(format!("text encoder {:?} vs index task embeddings {t:?}", text.info().id));
         }
+        for c in &checkpoints {
+            if let Some(t) = &c.config.text_model_id
+                && *t != text.info().id
+            {
+                problems.push(format!(
+                    "checkpoint {} is conditioned on {t:?} task embeddings, the text encoder is {:?}",
+                    c.path.display(),
+                    text.info().id
+                ));
+            }
+        }
         if !problems.is_empty() {
             return Err(QueryError::ModelMismatch(problems.join("; ")));
         }
@@ -280,6 +294,7 @@ impl Engine {
         let pre = &image.spec().preprocessing;
         let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
         let cache = TokenCache::open(memory.root(), mem_model, ckpt.token_pool, grid, ckpt.model.token_dim)?;
+        let dense = DenseCache::open(memory.root(), mem_model, grid, ckpt.model.token_dim)?;
         let mut filter = TaskFilterConfig::default();
         if let Some(p) = &opts.task_groups {
             filter.groups = raap_index::MergeGroups::load(p)?;
@@ -298,6 +313,7 @@ impl Engine {
             by_task,
             default_checkpoint,
             cache,
+            dense,
             filter,
             task_embeddings: Default::default(),
             load_ms,
@@ -330,6 +346,13 @@ impl Engine {
         &self.entries
     }
 
+    /// Fills the dense token cache for every entry (what a query otherwise encodes the first time an entry is
+    /// its top reference); returns how many were encoded. `progress` gets the entries done since its last call.
+    pub fn fill_dense_cache(&self, progress: impl FnMut(usize)) -> Result<usize, QueryError> {
+        let all: Vec<&MemoryEntry> = self.entries.iter().collect();
+        Ok(self.dense.fill(&all, &self.image, progress)?)
+    }
+
     /// The image backbone the memory was embedded with.
     pub fn image_encoder(&self) -> &dyn ImageEncoder {
         &self.image
@@ -340,17 +363,18 @@ impl Engine {
         Ok(self.task_filter(task)?.matches)
     }
 
+    /// The task text's embedding (cached: an operator repeats the same few tasks).
+    fn task_embedding(&self, task: &str) -> Result<Vec<f32>, QueryError> {
+        if let Some(e) = self.task_embeddings.lock().expect("cache lock").get(task) {
+            return Ok(e.clone());
+        }
+        let e = self.text.encode(&[task])?.remove(0);
+        self.task_embeddings.lock().expect("cache lock").insert(task.to_string(), e.clone());
+        Ok(e)
+    }
+
     fn task_filter(&self, task: &str) -> Result<raap_index::TaskFilter, QueryError> {
-        let cached = self.task_embeddings.lock().expect("cache lock").get(task).cloned();
-        let task_emb = match cached {
-            Some(e) => e,
-            None => {
-                let e = self.text.encode(&[task])?.remove(0);
-                self.task_embeddings.lock().expect("cache lock").insert(task.to_string(), e.clone());
-                e
-            }
-        };
-        Ok(self.index.allowed_tasks(task, &task_emb, &self.filter)?)
+        Ok(self.index.allowed_tasks(task, &self.task_embedding(task)?, &self.filter)?)
     }
 
     /// The query's object crop and mask, as the engine finds them (given mask or box, or the segmenter).
@@ -413,10 +437,12 @@ impl Engine {
             ContactMode::Vote => q.k.clamp(1, hits.len()),
         };
         let contact_refs: Vec<&MemoryEntry> = hits.iter().take(n_contact).map(|h| self.entry(h.row)).collect();
-        let ref_crops = contact_refs.iter().map(|e| decode_crop(e)).collect::<Result<Vec<_>, _>>()?;
         // With their mirror images, so a mirrored instance (a door hinged on the other side) still corresponds;
-        // one batch for every reference crop.
-        let ref_dense = DenseFeatures::encode(&self.image, &ref_crops.iter().collect::<Vec<_>>(), true)?;
+        // from the dense cache, encoded (one batch) only the first time an entry is a top reference.
+        let (ref_dense, encoded) = self.dense.get_or_build(&contact_refs, &self.image)?;
+        if encoded > 0 {
+            timings.insert("encode_references", ms_since(t));
+        }
         let q_dense = DenseFeatures::new(&qf)?;
         let transfer_opts = TransferOptions { query_mask: Some(&crop.mask), ..Default::default() };
         let transfers = contact_refs
@@ -446,7 +472,11 @@ impl Engine {
             .map(|((tok, e), h)| RefInput { tokens: &tok.tokens, direction: e.direction, similarity: h.similarity })
             .collect();
         let ck = self.checkpoint_for(&top.task, &filter.matches);
-        let mut pred = ck.model.predict(&pool_tokens(&qf, ck.config.token_pool).0, &inputs)?;
+        // A multi-task model is told the task as the operator said it.
+        let task_emb = if ck.config.model.task_dim > 0 { Some(self.task_embedding(&q.task)?) } else { None };
+        let query_tokens = pool_tokens(&qf, ck.config.token_pool).0;
+        let mut pred =
+            ck.model.predict_for_task(&query_tokens, &inputs, task_emb.as_deref(), ck.config.model.weights)?;
         if method == DirectionMethod::Ram {
             pred.direction = ram_direction(top, &q_dense, t_dense, &transfer_opts, &crop)?;
         }

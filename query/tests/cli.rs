@@ -96,6 +96,41 @@ fn serve_answers_like_the_one_shot_command() {
 }
 
 #[test]
+fn the_dense_cache_is_filled_by_queries_and_by_raap_query_cache() {
+    let f = fixture();
+    let dense_files = || {
+        let dir = std::fs::read_dir(Path::new(&f.memory).join("token_cache")).unwrap();
+        let dense = dir.map(|e| e.unwrap().path()).find(|p| p.to_string_lossy().ends_with("-dense")).unwrap();
+        std::fs::read_dir(dense)
+            .unwrap()
+            .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "safetensors"))
+            .count()
+    };
+    // A query encodes its top reference once, and says so in its timings; the repeat reads it back.
+    let first = raap_query(&[cup_query(&f), vec!["--json"]].concat());
+    assert_eq!(first.status.code(), Some(0), "{}", stderr(&first));
+    let a: serde_json::Value = serde_json::from_slice(&first.stdout).unwrap();
+    assert!(a["timings_ms"]["encode_references"].as_f64().is_some(), "{a:#}");
+    assert_eq!(dense_files(), 1);
+    let again = raap_query(&[cup_query(&f), vec!["--json"]].concat());
+    let b: serde_json::Value = serde_json::from_slice(&again.stdout).unwrap();
+    assert!(b["timings_ms"]["encode_references"].is_null(), "{b:#}");
+    assert_eq!(a["contact_px"], b["contact_px"]);
+    // `cache` encodes the rest, then nothing.
+    let fill = || {
+        let out = raap_query(&["cache", "--memory", &f.memory, "--json"]);
+        assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+        serde_json::from_slice::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let r = fill();
+    let n = r["entries"].as_u64().unwrap();
+    assert!(n > 1);
+    assert_eq!(r["encoded"].as_u64().unwrap(), n - 1);
+    assert_eq!(dense_files() as u64, n);
+    assert_eq!(fill()["encoded"], 0);
+}
+
+#[test]
 fn errors_name_the_problem_with_the_documented_exit_codes() {
     let f = fixture();
     // Missing image: 1, naming the file.

@@ -83,6 +83,8 @@ pub struct Episode {
 pub struct RecordOptions {
     /// Ray-cast a label image for every frame (HOI4D's 2D masks), not only the first.
     pub labels_every_frame: bool,
+    /// Distractor objects to place on the table ([`SceneSpec::with_distractors`]).
+    pub distractors: usize,
 }
 
 /// A compiled scene ready to step.
@@ -375,7 +377,7 @@ pub fn run_episode_with(
     renderer: &mut Option<Renderer>,
     opts: RecordOptions,
 ) -> Result<Episode> {
-    let spec = SceneSpec::generate(task, seed);
+    let spec = SceneSpec::generate(task, seed).with_distractors(opts.distractors);
     let mut sim = Sim::new(spec, robot)?;
     // Where the arm cannot follow the whole motion (a wide door swing pulls the hand towards the base),
     // perform a shorter one; the ground truth describes the motion actually demonstrated.

@@ -51,6 +51,8 @@ pub struct GenerateConfig {
     pub layouts: Vec<Layout>,
     /// Also write `sheet.png` (first episodes of each task, ground truth drawn).
     pub sheet: bool,
+    /// Distractor objects per scene (0: none).
+    pub distractors: usize,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -140,7 +142,7 @@ pub fn generate(cfg: &GenerateConfig, robot: &RobotFiles, mut progress: impl FnM
     let mut failures = Vec::new();
     let mut tiles = Vec::new();
     let mut sinks = crate::export::Sinks::open(&cfg.out, &cfg.layouts)?;
-    let opts = RecordOptions { labels_every_frame: cfg.layouts.contains(&Layout::Hoi4d) };
+    let opts = RecordOptions { labels_every_frame: cfg.layouts.contains(&Layout::Hoi4d), distractors: cfg.distractors };
     for &task in &cfg.tasks {
         let mut done = 0;
         let mut seed = cfg.seed;

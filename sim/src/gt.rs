@@ -108,6 +108,7 @@ impl GroundTruth {
                 "table_rgb": spec.table_rgb,
                 "wall_rgb": spec.wall_rgb,
                 "start_offset_m": spec.start_offset_m,
+                "distractors": spec.distractors,
             }),
         }
     }

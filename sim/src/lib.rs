@@ -4,6 +4,7 @@
 
 pub mod camera;
 pub mod demo;
+pub mod distractors;
 pub mod error;
 pub mod export;
 pub mod generate;

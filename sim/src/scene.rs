@@ -46,6 +46,8 @@ pub struct SceneSpec {
     /// Robot–object contacts: off for the scripted demonstrations (their grasp is kinematic), on for the
     /// executor, whose gripper holds parts by friction. Not drawn from the seed: the same scene either way.
     pub robot_contacts: bool,
+    /// Clutter on the table (none unless asked for: [`SceneSpec::with_distractors`]).
+    pub distractors: Vec<crate::distractors::Distractor>,
 }
 
 /// The RNG stream of one (task, seed): seeds differ per task so `--seed` spans every task independently.
@@ -74,7 +76,25 @@ impl SceneSpec {
         let lateral = Vector3::new(-back.y, back.x, 0.0) * rng.random_range(-0.08..0.08);
         let start_offset_m =
             (back * rng.random_range(0.12..0.2) + lateral + Vector3::z() * rng.random_range(0.08..0.16)).into();
-        SceneSpec { task, seed, object, camera, lighting, table_rgb, wall_rgb, start_offset_m, robot_contacts: false }
+        SceneSpec {
+            task,
+            seed,
+            object,
+            camera,
+            lighting,
+            table_rgb,
+            wall_rgb,
+            start_offset_m,
+            robot_contacts: false,
+            distractors: Vec::new(),
+        }
+    }
+
+    /// The same scene with up to `n` distractor objects on the table (their own draws; see
+    /// [`crate::distractors`]).
+    pub fn with_distractors(mut self, n: usize) -> Self {
+        self.distractors = crate::distractors::draw(self.task, self.seed, &self.object, &self.camera, n);
+        self
     }
 
     /// The whole MJCF document.
@@ -110,7 +130,7 @@ impl SceneSpec {
     <geom name="wall_right" type="plane" size="3 2 0.05" pos="0 -2.2 0" zaxis="0 1 0" rgba="{:.3} {:.3} {:.3} 1" contype="0" conaffinity="0"/>
     <geom name="wall_front" type="plane" size="3 2 0.05" pos="-1.8 0 0" zaxis="1 0 0" rgba="{:.3} {:.3} {:.3} 1" contype="0" conaffinity="0"/>
     {}
-{}"#,
+{}{}"#,
             d[0],
             d[1],
             d[2],
@@ -131,6 +151,7 @@ impl SceneSpec {
             w[2],
             self.camera.mjcf(CAMERA),
             object_world,
+            crate::distractors::mjcf(&self.distractors),
             k = l.key_diffuse,
         );
         robot.compose(&head, &self.object.assets, &world, "")

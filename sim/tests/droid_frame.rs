@@ -40,8 +40,14 @@ fn exported_droid_path_lands_on_the_rendered_gripper() {
     let robot = RobotFiles::locate().expect("robot models installed by `make setup`");
     let mut renderer = None;
     for (task, seed) in [(Task::OpenDrawer, 31), (Task::PickupMug, 32), (Task::OpenCabinet, 33)] {
-        let ep = run_episode_with(task, seed, &robot, &mut renderer, RecordOptions { labels_every_frame: true })
-            .unwrap_or_else(|e| panic!("{task} {seed}: {e}"));
+        let ep = run_episode_with(
+            task,
+            seed,
+            &robot,
+            &mut renderer,
+            RecordOptions { labels_every_frame: true, ..Default::default() },
+        )
+        .unwrap_or_else(|e| panic!("{task} {seed}: {e}"));
         let droid = droid_episode(&ep);
         let base_from_camera = isometry_from_pose6(&droid.extrinsics_exterior_1, RotationConvention::EulerXyz);
         let k = droid.intrinsics_exterior_1.expect("intrinsics exported");

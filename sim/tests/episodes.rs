@@ -110,3 +110,28 @@ fn deterministic_for_a_seed() {
     assert!(x > 0.0 && x < 320.0 && y > 0.0 && y < 240.0, "{x} {y}");
     assert_eq!(a.labels[0].get_pixel(x as u32, y as u32).0[0], LABEL_OBJECT, "contact pixel is not on the bottle");
 }
+
+/// Distractors show in the frames but not in the object's mask, and leave the demonstration and its ground
+/// truth as they were.
+#[test]
+fn distractors_show_in_the_frame_but_change_nothing_else() {
+    use raap_sim::demo::{RecordOptions, run_episode_with};
+    let robot = robot();
+    let mut renderer = None;
+    for (task, seed) in [(Task::OpenDrawer, 21), (Task::PickupMug, 22), (Task::OpenFridge, 23)] {
+        let plain = run_episode_with(task, seed, &robot, &mut renderer, RecordOptions::default()).unwrap();
+        let opts = RecordOptions { distractors: 3, ..Default::default() };
+        let with = run_episode_with(task, seed, &robot, &mut renderer, opts).unwrap();
+        assert!(!with.spec.distractors.is_empty(), "{task}: no distractor placed");
+        assert_ne!(plain.frames[0].rgb, with.frames[0].rgb, "{task}: the distractors are not in the frame");
+        let object_px = |ep: &raap_sim::Episode| ep.labels[0].pixels().filter(|p| p[0] == LABEL_OBJECT).count();
+        assert_eq!(object_px(&plain), object_px(&with), "{task}: a distractor hides part of the object");
+        let (a, b) = (GroundTruth::from_episode(&plain), GroundTruth::from_episode(&with));
+        assert_eq!(a.contact_px, b.contact_px);
+        assert_eq!(a.direction_px, b.direction_px);
+        assert!(b.contact_visible);
+        assert_eq!(b.params["distractors"].as_array().unwrap().len(), with.spec.distractors.len());
+        let last = |ep: &raap_sim::Episode| ep.states.last().unwrap().ee_pos_m;
+        assert_eq!(last(&plain), last(&with), "{task}: the demonstration changed");
+    }
+}

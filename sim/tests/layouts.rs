@@ -24,6 +24,7 @@ fn readers_read_every_layout_written() {
         out: out.clone(),
         layouts: vec![Layout::Gt, Layout::DroidRlds, Layout::DroidRaw, Layout::Hoi4d],
         sheet: true,
+        distractors: 0,
     };
     let report = generate(&cfg, &RobotFiles::locate().unwrap(), |_| {}).unwrap();
     assert_eq!(report.episodes.len(), 2, "{:?}", report.failures);

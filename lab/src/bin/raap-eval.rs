@@ -175,7 +175,7 @@ fn main() -> ExitCode {
                         continue;
                     }
                     let data = load_task(&memory, t, &merged, &encoder, pool, |_| {})?;
-                    let dense = dense_features(&data.entries, &encoder, !no_mirror)?;
+                    let dense = dense_features(&memory, &data.entries, &encoder, !no_mirror)?;
                     for s in 0..splits as u64 {
                         // Cross-category: the test set is the whole task; the seed varies the training alone.
                         let (train, test) = match split_kind {

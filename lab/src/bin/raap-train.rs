@@ -36,10 +36,11 @@ struct Args {
     /// Memory folder (manifest.json, entries/); tokens are cached in its token_cache/.
     #[arg(long)]
     memory: PathBuf,
-    /// Task to train (matched by task key).
+    /// Task to train (matched by task key); with --multi-task, `all` is every task of the memory.
     #[arg(long)]
     task: String,
-    /// Tasks merged with it for retrieval (repeatable); they only serve as references.
+    /// Tasks merged with it (repeatable): their entries are training queries and references too, and the
+    /// registry lets the checkpoint answer them.
     #[arg(long)]
     merge: Vec<String>,
     /// Checkpoint folder to write (default: `<memory>/checkpoints/<task key>`).
@@ -79,11 +80,15 @@ struct Args {
     /// Seed of init, episodes and the 70/30 split.
     #[arg(long, default_value_t = 0)]
     seed: u64,
-    /// Train on every entry of the task (no held-out 30 %).
+    /// Train on every entry of the task and the merged tasks (no held-out 30 %).
     #[arg(long)]
     all: bool,
     #[arg(long)]
     no_flip: bool,
+    /// One model for --task and every --merge task, conditioned on the task text (its MiniLM embedding),
+    /// each task retrieving from its own entries (docs/predictor.md, "One model for every task").
+    #[arg(long)]
+    multi_task: bool,
     #[command(flatten)]
     output: raap_cli::OutputArgs,
 }
@@ -98,12 +103,22 @@ fn main() -> ExitCode {
             ))
             .into());
         }
-        let n =
-            MemoryDir::open(&a.memory).with_context(|| format!("open memory {}", a.memory.display()))?.manifest().rows;
-        let key = raap_schemas::task_key(&a.task);
+        let memory = MemoryDir::open(&a.memory).with_context(|| format!("open memory {}", a.memory.display()))?;
+        let n = memory.manifest().rows;
+        let (task, merge) = if a.multi_task && a.task == "all" {
+            let mut keys: Vec<String> = memory.entries()?.into_iter().map(|e| e.task_key).collect();
+            keys.sort();
+            keys.dedup();
+            anyhow::ensure!(!keys.is_empty(), "memory {}: it has no entries to train on", a.memory.display());
+            let first = keys.remove(0);
+            (first, keys)
+        } else {
+            (a.task.clone(), a.merge.clone())
+        };
+        let key = raap_schemas::task_key(&task);
         let out = a.out.clone().unwrap_or_else(|| a.memory.join("checkpoints").join(key.replace(' ', "_")));
         let req = TrainRequest {
-            merge: a.merge.clone(),
+            merge: merge.clone(),
             k: a.k,
             layers: a.layers,
             d_model: a.d_model,
@@ -119,7 +134,8 @@ fn main() -> ExitCode {
             seed: a.seed,
             all: a.all,
             flip: !a.no_flip,
-            ..TrainRequest::new(&a.memory, &a.task, &out)
+            multi_task: a.multi_task,
+            ..TrainRequest::new(&a.memory, &task, &out)
         };
         let tokens = raap_cli::bar(n as u64, "tokens");
         let epochs = raap_cli::bar(a.epochs as u64, "epochs");
@@ -135,7 +151,7 @@ fn main() -> ExitCode {
         )?;
         epochs.finish_and_clear();
         if !a.no_register {
-            let merged: Vec<String> = a.merge.iter().map(|m| raap_schemas::task_key(m)).collect();
+            let merged: Vec<String> = merge.iter().map(|m| raap_schemas::task_key(m)).collect();
             raap_predictor::Registry::register(&a.memory, &t.task_key, &merged, &out)
                 .context("registering the checkpoint in the memory")?;
         }

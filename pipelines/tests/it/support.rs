@@ -158,6 +158,7 @@ pub fn sim_episodes() -> PathBuf {
             out: dir.clone(),
             layouts: vec![raap_sim::generate::Layout::DroidRaw],
             sheet: false,
+            distractors: 0,
         };
         let report = raap_sim::generate::generate(&cfg, &robot, |_| {}).unwrap();
         assert!(report.failures.is_empty(), "{:?}", report.failures);

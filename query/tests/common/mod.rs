@@ -95,6 +95,7 @@ pub fn build(dir: &Path) -> PathBuf {
         // The 16×16 DINOv2 grid pooled down to the model's token count.
         token_pool: (256.0 / cfg.n_tokens as f64).sqrt().round() as usize,
         training: serde_json::json!({"note": "untrained: CLI plumbing tests only"}),
+        text_model_id: None,
     };
     save_checkpoint(&memory.join("checkpoint"), &model, &ckpt).unwrap();
     memory

@@ -43,6 +43,10 @@ enum Cmd {
         /// Also write OUT/sheet.png.
         #[arg(long)]
         sheet: bool,
+        /// Distractor objects on the table per scene (visual only; their own random draws, so the scenes are
+        /// otherwise those of --distractors 0).
+        #[arg(long, default_value_t = 0)]
+        distractors: usize,
     },
     /// A contact sheet PNG: first frames with the ground-truth contact, direction and recorded gripper path.
     Sheet {
@@ -116,13 +120,13 @@ fn main() -> ExitCode {
         }
         let robot = RobotFiles::locate().context("robot models (run `make setup`, or set RAAP_SIM_ROBOTS)")?;
         match cli.cmd {
-            Cmd::Generate { tasks: t, episodes, seed, out, layout, sheet } => {
+            Cmd::Generate { tasks: t, episodes, seed, out, layout, sheet, distractors } => {
                 let layouts = layout
                     .split(',')
                     .map(|l| l.parse::<Layout>())
                     .collect::<Result<Vec<_>, _>>()
                     .map_err(|e| UsageError(e.to_string()))?;
-                let cfg = GenerateConfig { tasks: tasks(&t)?, episodes, seed, out, layouts, sheet };
+                let cfg = GenerateConfig { tasks: tasks(&t)?, episodes, seed, out, layouts, sheet, distractors };
                 let pb = bar((cfg.tasks.len() * cfg.episodes) as u64, "episodes");
                 let report = generate(&cfg, &robot, |task| {
                     pb.set_message(task.to_string());

@@ -118,6 +118,12 @@ enum Cmd {
         #[arg(long, default_value_t = 20)]
         runs: usize,
     },
+    /// Encode every memory entry's full-grid tokens for contact transfer now (queries otherwise do it the
+    /// first time an entry is their top reference); prints how many were encoded.
+    Cache {
+        #[command(flatten)]
+        engine: EngineArgs,
+    },
     /// Score the engine on ground-truth scenes (raap-sim's gt layout): contact error, direction error,
     /// same-category precision@K, per task; writes eval.json and eval.md with --out.
     Eval {
@@ -267,6 +273,14 @@ fn main() -> ExitCode {
                 anyhow::ensure!(runs > 0, UsageError("--runs must be at least 1".into()));
                 let report = bench::run(&engine.options()?, &query.files()?, runs)?;
                 emit(cli.out, &report, bench::render)
+            }
+            Some(Cmd::Cache { engine }) => {
+                let engine = Engine::open(&engine.options()?)?;
+                let bar = raap_cli::bar(engine.entries().len() as u64, "dense tokens");
+                let encoded = engine.fill_dense_cache(|n| bar.inc(n as u64))?;
+                bar.finish_and_clear();
+                let report = serde_json::json!({ "entries": engine.entries().len(), "encoded": encoded });
+                emit(cli.out, &report, |r| format!("{} entries, {} encoded", r["entries"], r["encoded"]))
             }
             Some(Cmd::Eval { engine, scenes, contact, k, region, limit, retrieval, out }) => {
                 anyhow::ensure!(!contact.is_empty(), UsageError("--contact needs at least one rule".into()));
