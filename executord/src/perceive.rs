@@ -71,6 +71,7 @@ impl Perception {
             segmenter: QuerySegmenter::Saliency,
             task_groups: None,
             task_threshold: None,
+            dense_size_px: None,
         };
         let engine =
             Engine::open(&opts).map_err(|e| PerceiveError::Open { memory: memory.into(), source: Box::new(e) })?;

@@ -144,6 +144,10 @@ pub struct EngineOptions {
     pub segmenter: QuerySegmenter,
     pub task_groups: Option<PathBuf>,
     pub task_threshold: Option<f32>,
+    /// Encode the query crop and the reference crops at this square input size (px, a multiple of the patch)
+    /// for contact transfer alone — a finer token grid (448: 32×32) for more backbone time; the retrieval
+    /// embedding and the model's tokens stay at the memory's size. None: the memory's encoder as it is.
+    pub dense_size_px: Option<u32>,
 }
 
 /// One retrieved reference as reported.
@@ -202,6 +206,8 @@ pub struct Engine {
     cache: TokenCache,
     /// Full-grid tokens of the references (and their mirrors) for contact transfer: no backbone pass for them.
     dense: DenseCache,
+    /// The encoder at `dense_size_px`, when asked for (else the dense features are the image encoder's).
+    dense_encoder: Option<OnnxImageEncoder>,
     filter: TaskFilterConfig,
     /// Task text → its embedding: an operator repeats the same few tasks, and MiniLM costs ~50 ms a call.
     task_embeddings: std::sync::Mutex<std::collections::HashMap<String, Vec<f32>>>,
@@ -230,6 +236,15 @@ impl Engine {
         load_ms.insert("index", ms_since(t));
         let t = Instant::now();
         let cfg = ModelsConfig::load(opts.models.as_deref())?;
+        let dense_encoder = match opts.dense_size_px {
+            Some(px) => {
+                let mut spec = cfg.image.clone();
+                spec.preprocessing.size = [px, px];
+                spec.id = format!("{}@{px}px", spec.id);
+                Some(OnnxImageEncoder::new(spec)?)
+            }
+            None => None,
+        };
         let image = OnnxImageEncoder::new(cfg.image)?;
         let text = BertTextEncoder::new(cfg.text)?;
         let segmenter = OnnxSegmenter::new(match opts.segmenter {
@@ -294,7 +309,14 @@ impl Engine {
         let pre = &image.spec().preprocessing;
         let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
         let cache = TokenCache::open(memory.root(), mem_model, ckpt.token_pool, grid, ckpt.model.token_dim)?;
-        let dense = DenseCache::open(memory.root(), mem_model, grid, ckpt.model.token_dim)?;
+        let dense = match &dense_encoder {
+            Some(e) => {
+                let pre = &e.spec().preprocessing;
+                let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
+                DenseCache::open(memory.root(), &e.spec().id, grid, ckpt.model.token_dim)?
+            }
+            None => DenseCache::open(memory.root(), mem_model, grid, ckpt.model.token_dim)?,
+        };
         let mut filter = TaskFilterConfig::default();
         if let Some(p) = &opts.task_groups {
             filter.groups = raap_index::MergeGroups::load(p)?;
@@ -314,6 +336,7 @@ impl Engine {
             default_checkpoint,
             cache,
             dense,
+            dense_encoder,
             filter,
             task_embeddings: Default::default(),
             load_ms,
@@ -350,7 +373,15 @@ impl Engine {
     /// its top reference); returns how many were encoded. `progress` gets the entries done since its last call.
     pub fn fill_dense_cache(&self, progress: impl FnMut(usize)) -> Result<usize, QueryError> {
         let all: Vec<&MemoryEntry> = self.entries.iter().collect();
-        Ok(self.dense.fill(&all, &self.image, progress)?)
+        Ok(self.dense.fill(&all, self.dense_image_encoder(), progress)?)
+    }
+
+    /// The encoder whose tokens contact transfer matches.
+    fn dense_image_encoder(&self) -> &dyn ImageEncoder {
+        match &self.dense_encoder {
+            Some(e) => e,
+            None => &self.image,
+        }
     }
 
     /// The image backbone the memory was embedded with.
@@ -439,11 +470,14 @@ impl Engine {
         let contact_refs: Vec<&MemoryEntry> = hits.iter().take(n_contact).map(|h| self.entry(h.row)).collect();
         // With their mirror images, so a mirrored instance (a door hinged on the other side) still corresponds;
         // from the dense cache, encoded (one batch) only the first time an entry is a top reference.
-        let (ref_dense, encoded) = self.dense.get_or_build(&contact_refs, &self.image)?;
+        let (ref_dense, encoded) = self.dense.get_or_build(&contact_refs, self.dense_image_encoder())?;
         if encoded > 0 {
             timings.insert("encode_references", ms_since(t));
         }
-        let q_dense = DenseFeatures::new(&qf)?;
+        let q_dense = match &self.dense_encoder {
+            Some(e) => DenseFeatures::new(&e.encode(&[&crop.crop])?.remove(0))?,
+            None => DenseFeatures::new(&qf)?,
+        };
         let transfer_opts = TransferOptions { query_mask: Some(&crop.mask), ..Default::default() };
         let transfers = contact_refs
             .iter()

@@ -128,6 +128,17 @@ fn the_dense_cache_is_filled_by_queries_and_by_raap_query_cache() {
     assert_eq!(r["encoded"].as_u64().unwrap(), n - 1);
     assert_eq!(dense_files() as u64, n);
     assert_eq!(fill()["encoded"], 0);
+    // Contact transfer on a finer grid: its own cache, and an answer still on the object.
+    let fine = raap_query(&[cup_query(&f), vec!["--json", "--dense-size", "448"]].concat());
+    assert_eq!(fine.status.code(), Some(0), "{}", stderr(&fine));
+    let c: serde_json::Value = serde_json::from_slice(&fine.stdout).unwrap();
+    let x = c["contact_px"][0].as_f64().unwrap();
+    assert!((20.0..220.0).contains(&x), "{c:#}");
+    let caches: Vec<String> = std::fs::read_dir(Path::new(&f.memory).join("token_cache"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(caches.iter().any(|c| c.ends_with("448px-dense")), "{caches:?}");
 }
 
 #[test]

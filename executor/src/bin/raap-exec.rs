@@ -175,6 +175,7 @@ fn open_engine(args: &EngineArgs, checkpoint: &Path, use_registry: bool) -> anyh
         segmenter: QuerySegmenter::Saliency,
         task_groups: None,
         task_threshold: None,
+        dense_size_px: None,
     };
     Engine::open(&opts)
         .with_context(|| format!("opening the query engine on {} with {}", memory.display(), opts.checkpoint.display()))

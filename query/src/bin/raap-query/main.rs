@@ -51,6 +51,10 @@ struct EngineArgs {
     /// Task-text similarity threshold; default: the index's.
     #[arg(long)]
     task_threshold: Option<f32>,
+    /// Contact transfer on crops encoded at this square size (px, multiple of 14; 448 → a 32×32 token grid):
+    /// finer correspondence, one more backbone pass per query at that size.
+    #[arg(long)]
+    dense_size: Option<u32>,
 }
 
 #[derive(Args, Clone)]
@@ -162,6 +166,7 @@ impl EngineArgs {
             segmenter: self.segmenter,
             task_groups: self.task_groups.clone(),
             task_threshold: self.task_threshold,
+            dense_size_px: self.dense_size,
         })
     }
 }
