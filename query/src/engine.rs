@@ -215,6 +215,12 @@ pub struct Engine {
     pub load_ms: BTreeMap<&'static str, f64>,
 }
 
+/// The encoder's token grid `[rows, cols]`: its input size over its patch.
+fn token_grid(e: &OnnxImageEncoder) -> [usize; 2] {
+    let pre = &e.spec().preprocessing;
+    [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize]
+}
+
 fn ms_since(t: Instant) -> f64 {
     t.elapsed().as_secs_f64() * 1e3
 }
@@ -306,15 +312,10 @@ impl Engine {
             return Err(QueryError::ModelMismatch(problems.join("; ")));
         }
         // The token grid follows from the encoder's input size and patch; the width is what the model was trained on.
-        let pre = &image.spec().preprocessing;
-        let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
+        let grid = token_grid(&image);
         let cache = TokenCache::open(memory.root(), mem_model, ckpt.token_pool, grid, ckpt.model.token_dim)?;
         let dense = match &dense_encoder {
-            Some(e) => {
-                let pre = &e.spec().preprocessing;
-                let grid = [(pre.size[1] / pre.patch) as usize, (pre.size[0] / pre.patch) as usize];
-                DenseCache::open(memory.root(), &e.spec().id, grid, ckpt.model.token_dim)?
-            }
+            Some(e) => DenseCache::open(memory.root(), &e.spec().id, token_grid(e), ckpt.model.token_dim)?,
             None => DenseCache::open(memory.root(), mem_model, grid, ckpt.model.token_dim)?,
         };
         let mut filter = TaskFilterConfig::default();
