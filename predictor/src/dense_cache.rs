@@ -37,6 +37,9 @@ struct DenseInfo {
 pub struct DenseCache {
     dir: PathBuf,
     info: DenseInfo,
+    /// False when the folder could not be made ready (a read-only memory): nothing is read or written, and
+    /// queries encode their references as before.
+    usable: bool,
 }
 
 fn geometry(f: &ImageFeatures) -> [f32; GEOMETRY] {
@@ -46,12 +49,19 @@ fn geometry(f: &ImageFeatures) -> [f32; GEOMETRY] {
 }
 
 impl DenseCache {
-    /// Opens (creating or resetting) the dense cache of `memory_root` for an encoder with this grid and width.
+    /// Opens (creating or resetting) the dense cache of `memory_root` for an encoder with this grid and width;
+    /// a folder that cannot be made ready is warned about and the cache is left unused.
     pub fn open(memory_root: &Path, model_id: &str, grid: [usize; 2], token_dim: usize) -> Result<Self> {
         let dir = memory_root.join("token_cache").join(format!("{}-dense", sanitize(model_id)));
         let info = DenseInfo { model_id: model_id.into(), grid, token_dim, dtype: "f16".into() };
-        open_dir(&dir, &info)?;
-        Ok(DenseCache { dir, info })
+        let usable = match open_dir(&dir, &info) {
+            Ok(()) => true,
+            Err(e) => {
+                tracing::warn!(dir = %dir.display(), "dense token cache unavailable, references are encoded per query: {e}");
+                false
+            }
+        };
+        Ok(DenseCache { dir, info, usable })
     }
 
     fn path(&self, entry_id: &str) -> PathBuf {
@@ -61,7 +71,7 @@ impl DenseCache {
     /// The entry's dense features with their mirror's, if cached.
     pub fn get(&self, entry_id: &str) -> Result<Option<DenseFeatures>> {
         let path = self.path(entry_id);
-        if !path.exists() {
+        if !self.usable || !path.exists() {
             return Ok(None);
         }
         let t = load(&path)?;
@@ -85,6 +95,9 @@ impl DenseCache {
 
     /// Stores the features of an entry's crop and of its mirror image.
     pub fn put(&self, entry_id: &str, plain: &ImageFeatures, mirrored: &ImageFeatures) -> Result<()> {
+        if !self.usable {
+            return Err(PredictorError::Input(format!("the dense token cache {} is unavailable", self.dir.display())));
+        }
         let shape = (self.info.grid[0] * self.info.grid[1], self.info.token_dim);
         for f in [plain, mirrored] {
             if f.grid != self.info.grid || f.token_dim != self.info.token_dim {
@@ -106,7 +119,7 @@ impl DenseCache {
 
     /// Whether the entry's features are cached.
     pub fn contains(&self, entry_id: &str) -> bool {
-        self.path(entry_id).exists()
+        self.usable && self.path(entry_id).exists()
     }
 
     /// The features of each entry's crop and of its mirror image, fresh from the encoder (one batch).
@@ -204,5 +217,17 @@ mod tests {
         assert!(c.put("e2", &ImageFeatures { grid: [2, 3], ..feats(0.0) }, &mirrored).is_err());
         let c2 = DenseCache::open(dir.path(), "model/a", [3, 2], 4).unwrap();
         assert!(c2.get("e1").unwrap().is_none());
+    }
+
+    #[test]
+    fn a_memory_it_cannot_write_to_leaves_the_cache_unused() {
+        // A file where the memory folder should be: the cache folder cannot be made (as on a read-only memory).
+        let dir = tempfile::tempdir().unwrap();
+        let root = dir.path().join("not_a_folder");
+        std::fs::write(&root, b"").unwrap();
+        let c = DenseCache::open(&root, "model/a", [3, 2], 2).unwrap();
+        assert!(c.put("e1", &feats(0.0), &feats(1.0)).is_err());
+        assert!(c.get("e1").unwrap().is_none());
+        assert!(!c.contains("e1"));
     }
 }
